@@ -53,3 +53,35 @@ def test_demo_without_weights_says_what_is_missing(
     rc = main(["demo", "--out", str(tmp_path / "d"), "--data", str(tmp_path / "data")])
     assert rc == 2
     assert "bundled SiamFC weights" in capsys.readouterr().err
+
+
+def test_bundled_weights_load_and_track_a_generated_sequence(tmp_path) -> None:
+    """The shipped checkpoints load strictly, match the model card's hashes, and the bundled SiamFC follows
+    the first generated test sequence (plain scene, 240 fps) against its ground truth."""
+    import hashlib
+    import re
+
+    from htnn.datasets.generator import generate_benchmark, preset, with_overrides
+    from htnn.datasets.registry import load_dataset
+    from htnn.demo import ASSETS, bundled
+    from htnn.evaluation.metrics import evaluate_sequence
+    from htnn.siamfc.checkpoints import load_siamfc
+    from htnn.trackers.flynet import load_flynet
+    from htnn.trackers.registry import build_tracker
+
+    card = (ASSETS / "MODEL_CARD.md").read_text()
+    for kind in ("siamfc", "flynet", "hstnn"):
+        path = bundled(kind)
+        assert path is not None and path.stat().st_size <= 20 * 2**20
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        assert re.search(rf"{path.name}.*{digest}", card), f"{path.name}: sha256 not in the model card"
+    net = load_siamfc(bundled("siamfc"))
+    assert net.head.out_scale == 0.001
+    load_flynet(bundled("flynet"))
+
+    generate_benchmark(tmp_path, with_overrides(preset("demo"), n_sequences=1), progress=False)
+    seq = load_dataset("got10k", tmp_path, subset="test")[0]
+    frames = [seq.frame(i) for i in range(len(seq))]
+    boxes, _ = build_tracker("siamfc").track(frames, seq.boxes[0])  # the bundled weights are the default
+    m = evaluate_sequence(boxes, seq.boxes, skip_first=True)
+    assert m.precision >= 0.9 and m.success_rate >= 0.8, m

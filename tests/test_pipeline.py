@@ -31,6 +31,7 @@ def test_variant_switches_follow_spec_table() -> None:
         "htnn_rep_only": ("fused", "cann"),
         "htnn_est_only": ("ann", "fused"),
         "htnn": ("fused", "fused"),
+        "htnn_adaptive": ("fused", "fused"),
     }
     for name, (drive, decode) in expected.items():
         cfg = make_config(name)
@@ -145,7 +146,8 @@ def test_every_variant_runs_and_records_diagnostics(tmp_path: Path, name: str) -
     if cfg.uses_cann:
         assert d.U.shape == (85, 85) and d.S_C.max() == pytest.approx(1.0)
     if cfg.decode == "fused":
-        assert np.allclose(d.S_H, cfg.fusion.lam * d.S_A + (1 - cfg.fusion.lam) * d.S_C, atol=1e-6)
+        lam = d.lam if cfg.adaptive is not None else cfg.fusion.lam
+        assert np.allclose(d.S_H, lam * d.S_A + (1 - lam) * d.S_C, atol=1e-6)
     if cfg.uses_motion:
         assert d.M.shape == (85, 85) and d.M.max() > 0  # the square moved
 

@@ -40,8 +40,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "with the same settings are reused.",
     )
     p.add_argument("--out", required=True, help="root folder (gets <split>/<seq>/... and manifest.json)")
-    p.add_argument("--preset", choices=("demo", "train"), default="demo", help="demo: 12 test sequences; "
-                   "train: 200 training sequences of 50 frames")  # fmt: skip
+    p.add_argument("--preset", choices=("demo", "test", "train"), default="demo", help="test: 12 test "
+                   "sequences (1,050 frames); demo: the same with 60%% of the frames (htnn demo); train: 200 "
+                   "training sequences of 50 frames")  # fmt: skip
     p.add_argument("--seed", type=int, default=None, help="base seed (default: the preset's)")
     p.add_argument("--sequences", type=int, default=None, help="number of sequences (default: the preset's)")
     p.add_argument("--frames", type=int, default=None, help="frames per sequence (default: the preset's)")

@@ -72,6 +72,7 @@ __all__ = [
     "GENERATOR_VERSION",
     "DEFAULT_ATTRIBUTE_PROBS",
     "DEMO_SCHEDULE",
+    "TEST_SCHEDULE",
     "PRESETS",
     "SequencePlan",
     "SequenceSpec",
@@ -162,7 +163,7 @@ def _p(attrs: str, fps: int, frames: int, scene: int) -> SequencePlan:
 
 
 # 12 test sequences: every attribute at least once, 240/60/30/10 fps, four camera on/off pairs.
-DEMO_SCHEDULE: tuple[SequencePlan, ...] = (
+TEST_SCHEDULE: tuple[SequencePlan, ...] = (
     _p("", 240, 120, 0),
     _p("camera_motion", 240, 120, 0),
     _p("scale_variation deformation", 60, 100, 1),
@@ -177,14 +178,22 @@ DEMO_SCHEDULE: tuple[SequencePlan, ...] = (
     _p("out_of_view scale_variation camera_motion", 10, 60, 7),
 )
 
+# The same 12 plans with 60 % of the frames (630 in all instead of 1,050): what `htnn demo` tracks with
+# eight trackers inside its 5-minute budget on 2 cores.
+DEMO_SCHEDULE: tuple[SequencePlan, ...] = tuple(
+    dataclasses.replace(p, n_frames=int(round(0.6 * p.n_frames))) for p in TEST_SCHEDULE
+)
+
 PRESETS: dict[str, GeneratorConfig] = {
     "demo": GeneratorConfig(seed=0, split="test", n_sequences=len(DEMO_SCHEDULE), schedule=DEMO_SCHEDULE),
+    "test": GeneratorConfig(seed=0, split="test", n_sequences=len(TEST_SCHEDULE), schedule=TEST_SCHEDULE),
     "train": GeneratorConfig(seed=1, split="train", n_sequences=200, n_frames=50),
 }
 
 
 def preset(name: str) -> GeneratorConfig:
-    """The named preset config (``demo``: 12 test sequences, ``train``: 200 x 50-frame training ones)."""
+    """The named preset config (``test``: 12 test sequences, 1,050 frames; ``demo``: the same plans with 60 %
+    of the frames; ``train``: 200 x 50-frame training sequences)."""
     if name not in PRESETS:
         raise ValueError(f"unknown generator preset {name!r}; use one of {sorted(PRESETS)}")
     return PRESETS[name]

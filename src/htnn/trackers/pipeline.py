@@ -8,6 +8,7 @@
 | ``htnn_rep_only``| I_ext of Eq. representation_fusion (``"fused"``) | S_C        |
 | ``htnn_est_only``| S_A                              | S_H   (``"fused"``)       |
 | ``htnn``        | I_ext                             | S_H                       |
+| ``htnn_adaptive``| I_ext, camera motion removed     | S_H, lambda per frame (:mod:`htnn.adaptive`) |
 
 Every variant shares the SiamFC branch's search-region handling and damped scale rule, so comparisons
 differ only in fusion.
@@ -23,6 +24,7 @@ import cv2
 import numpy as np
 import torch
 
+from htnn.adaptive import AdaptiveLambda, AdaptiveParams, accept_remote_peak, global_shift, peak_width_sq
 from htnn.cann import CANN, CANNParams
 from htnn.fusion import (
     FusionParams,
@@ -53,6 +55,7 @@ class HybridConfig:
         cann: CANN dynamics (tau_c, A, k, a, L, ...); ``cann.n`` always follows the SiamFC grid.
         fusion: fusion weights (nu_A, nu_M, nu_AM, lambda) and motion-cue smoothing.
         seed: seed of the random state (the pipeline is deterministic; recorded with every result).
+        adaptive: adaptive fusion (``htnn_adaptive``); None keeps the paper's fixed parameters.
     """
 
     drive: str = "fused"
@@ -61,6 +64,7 @@ class HybridConfig:
     cann: CANNParams = field(default_factory=CANNParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     seed: int = 0
+    adaptive: AdaptiveParams | None = None
 
     def __post_init__(self) -> None:
         if self.drive not in DRIVES:
@@ -100,6 +104,10 @@ class FrameDiagnostics:
     pos_final: tuple[int, int]
     scale_id: int
     box: np.ndarray
+    lam: float | None = None
+    camera_shift: tuple[float, float] | None = None
+    score_ann: float | None = None
+    score_final: float | None = None
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -137,6 +145,10 @@ class HybridTracker(Tracker):
         self.prev_gray = to_gray(image) if self.config.uses_motion else None
         self.U = self.cann.bump(1).numpy() if self.cann is not None else None
         self.diagnostics = []
+        adaptive = self.config.adaptive
+        self.adaptive_lambda = (
+            AdaptiveLambda(adaptive, self.config.fusion.lam) if adaptive and adaptive.adapt_lambda else None
+        )
 
     def update(self, image: np.ndarray) -> np.ndarray:
         image = _as_rgb(image)
@@ -148,13 +160,21 @@ class HybridTracker(Tracker):
 
         M = I_ext = U_np = S_C = S_H = None
         pos_cann = None
+        lam = cfg.fusion.lam
+        camera = None
         if self.cann is not None:
             if cfg.uses_motion:
                 gray = to_gray(image)
                 side = self.branch.footprint(ann)
                 centre = tuple(self.branch.center)
+                prev_centre = centre
+                if cfg.adaptive is not None and cfg.adaptive.align_motion:
+                    h, w = 2.0 * self.branch.target_sz
+                    shift, _ = global_shift(self.prev_gray, gray, cfg.adaptive, exclude=(*centre, h, w))
+                    camera = (float(shift[0]), float(shift[1]))
+                    prev_centre = (centre[0] - shift[0], centre[1] - shift[1])
                 M = motion_cue(
-                    motion_crop(self.prev_gray, centre, side, n),
+                    motion_crop(self.prev_gray, prev_centre, side, n),
                     motion_crop(gray, centre, side, n),
                     cfg.fusion,
                     n,
@@ -177,8 +197,23 @@ class HybridTracker(Tracker):
         elif cfg.decode == "cann":
             loc = pos_cann
         else:
-            S_H = estimation_fusion(ann.S_A, S_C, cfg.fusion.lam)
+            if self.adaptive_lambda is not None:
+                c = n // 2
+                cell_px = self.branch.params.cell_pixels * ann.x_sz / self.branch.params.instance_sz
+                self.adaptive_lambda.observe(
+                    np.subtract(pos_ann, c),
+                    np.subtract(pos_cann, c),
+                    self.branch.center + self.branch.cell_to_displacement(pos_ann, ann),
+                    cell_px,
+                )
+                lam = self.adaptive_lambda.weight(ann.S_A, S_C)
+            S_H = estimation_fusion(ann.S_A, S_C, lam)
             loc = _argmax2d(S_H)
+            if cfg.adaptive is not None and cfg.adaptive.redetect:
+                a_cells = cfg.cann.a * n / (2 * np.pi)
+                reach_sq = peak_width_sq(ann.S_A) + 2 * a_cells**2
+                if accept_remote_peak(ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio):
+                    loc = pos_ann
 
         box = self.branch.apply(loc, ann)
         if self.cann is not None:
@@ -202,6 +237,10 @@ class HybridTracker(Tracker):
                     pos_final=tuple(loc),
                     scale_id=ann.scale_id,
                     box=box.copy(),
+                    lam=lam if S_H is not None else None,
+                    score_ann=float(ann.R[pos_ann]),
+                    score_final=float(ann.R[tuple(loc)]),
+                    camera_shift=camera,
                 )
             )
         return box

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from htnn.adaptive import AdaptiveParams
 from htnn.cann import CANNParams
 from htnn.fusion import FusionParams
 from htnn.siamfc.tracker import SiamFCParams
@@ -28,6 +29,7 @@ __all__ = [
     "tracker_names",
     "resolve_weights",
     "WeightsError",
+    "ADAPTIVE_VARIANTS",
 ]
 
 #: The HTNN family: name -> (CANN drive, decoded map), SPEC section 8.
@@ -38,7 +40,11 @@ VARIANTS: dict[str, tuple[str, str]] = {
     "cann_dh": ("ann", "cann"),
     "htnn_rep_only": ("fused", "cann"),
     "htnn_est_only": ("ann", "fused"),
+    "htnn_adaptive": ("fused", "fused"),
 }
+
+#: Variants built with adaptive fusion (:mod:`htnn.adaptive`); every other variant keeps fixed parameters.
+ADAPTIVE_VARIANTS = frozenset({"htnn_adaptive"})
 
 #: The paper's symbols -> our field names.
 PARAMETER_ALIASES = {"tau_c": "tau", "L": "steps", "lambda": "lam", "lambda_": "lam"}
@@ -73,12 +79,13 @@ def make_config(variant: str, **params: Any) -> HybridConfig:
     if variant not in VARIANTS:
         raise KeyError(f"unknown HTNN variant {variant!r}; known: {', '.join(VARIANTS)}")
     drive, decode = VARIANTS[variant]
-    groups: dict[str, dict[str, Any]] = {"siamfc": {}, "cann": {}, "fusion": {}}
+    groups: dict[str, dict[str, Any]] = {"siamfc": {}, "cann": {}, "fusion": {}, "adaptive": {}}
     top: dict[str, Any] = {}
     owners = (
         ("cann", _fields(CANNParams) - {"n"}),
         ("fusion", _fields(FusionParams)),
         ("siamfc", _fields(SiamFCParams)),
+        *((("adaptive", _fields(AdaptiveParams)),) if variant in ADAPTIVE_VARIANTS else ()),
     )
     for raw_name, value in params.items():
         name = PARAMETER_ALIASES.get(raw_name, raw_name)
@@ -96,6 +103,8 @@ def make_config(variant: str, **params: Any) -> HybridConfig:
     top.setdefault("decode", decode)
     siamfc = SiamFCParams(**groups["siamfc"])
     cann = CANNParams(**{"n": siamfc.grid, **groups["cann"]})
+    if variant in ADAPTIVE_VARIANTS:
+        top["adaptive"] = AdaptiveParams(**groups["adaptive"])
     return HybridConfig(siamfc=siamfc, cann=cann, fusion=FusionParams(**groups["fusion"]), **top)
 
 

@@ -1,0 +1,281 @@
+"""Adaptive fusion (``htnn_adaptive``): lambda per frame from the paper's fusion theory, and a motion cue
+that ignores camera motion. The fixed-parameter ``htnn`` is untouched; this only runs when
+:class:`AdaptiveParams` is set on the pipeline config.
+
+Rule 1: lambda from the MSE-optimal convex weight, estimated online.
+    For x_H = lam x_A + (1 - lam) x_C, the MSE (paper Eq. hybrid_mse) is minimised by
+        lam* = 1 - (s_A - s_AC) / E|D|^2,     D := x_A - x_C,
+    because E|D|^2 = |Bias_C|^2 + s_A + s_C - 2 s_AC and the numerator of Eq. lambda_star is
+    E|D|^2 - (s_A - s_AC). In the continuous-time model this is exactly Eq. ct_lambda_star: there
+    E D = tau_ct v and Var D = 2 sigma_A^2 eta tau_ct / (1 + eta tau_ct), so lam* = |E D|^2 / E|D|^2.
+    E|D|^2 is observed each frame (the ANN argmax against the CANN's peak on the shared grid). The term
+    q = s_A - s_AC (the ANN fluctuation the CANN does not share) follows from the one-step model with the
+    grid recentred on each estimate (SPEC section 3): x_C = x_A - alpha (x_A - c) + ..., so
+    q = alpha s_A, with alpha the CANN's residual (lag) fraction. Both factors are estimated online:
+    alpha by regressing D on the ANN displacement d_A = x_A - c (the lag is alpha d_A: the one-step
+    analysis' finite-response bias, which grows toward 1 once d_A leaves the bump width a), and s_A from
+    the second difference of the ANN's own image-space track, whose mean square is 6 s_A for white
+    fluctuation (an upper bound of s_A's filterable part for correlated fluctuation, so the rule leans to
+    the ANN side). Fast motion or sparse frames make the lag dominate E|D|^2 and push lam toward 1;
+    jitter of the ANN around a slow target pulls it toward the CANN.
+
+Rule 2: estimate weight -> map weight.
+    HTNN fuses maps, not coordinates. Near two peaks of curvature widths w_A, w_C (peak 1 each), the argmax
+    of lam_map S_A + (1 - lam_map) S_C is the precision-weighted mean of the peak positions, i.e. the
+    estimate blend with lam_est = lam_map w_A^-2 / (lam_map w_A^-2 + (1 - lam_map) w_C^-2) (second-order
+    Taylor expansion). Inverted: lam_map = lam_est w_A^2 / (lam_est w_A^2 + (1 - lam_est) w_C^2), with
+    both widths measured on this frame's maps (a sharp ANN peak needs less map weight for the same pull).
+    The paper's lam = 0.92 is used until ``warmup`` frames have been seen and the result is kept in
+    [lam_min, lam_max].
+
+Rule 4: re-detection beyond the CANN's reach.
+    The CANN's pull toward a remote peak is gated by its overlap with the bump (paper Eq.
+    remote_peak_pull): it vanishes once the peak is farther than about sqrt(w_A^2 + 2 a^2) from the bump
+    centre. That suppresses transient distractors, and it also stops HTNN from re-acquiring a target the
+    ANN has found again after a loss (SiamFC recovers by such jumps; HTNN, as measured on MotorRolling,
+    does not). The CANN carries no evidence about a location it cannot reach, so there the choice is the
+    ANN's alone: when the ANN peak lies beyond that reach from the fused estimate and its raw score above
+    the map's median exceeds the fused location's by the factor ``jump_ratio``, the ANN peak is taken.
+
+Rule 3: camera-motion compensation of the motion cue.
+    The global translation between consecutive frames (phase correlation of the downscaled frames under a
+    flat-top Tukey taper, with the target's neighbourhood, twice its size, filled with the frame mean, so
+    the background alone decides) is removed before differencing: the previous frame
+    is cropped at centre - shift, so static background cancels and only independently moving things (the
+    target) light up M. Shifts with a weak correlation peak (``align_min_response``) are ignored.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "AdaptiveParams",
+    "AdaptiveLambda",
+    "global_shift",
+    "accept_remote_peak",
+    "peak_width_sq",
+    "map_weight_from_estimate_weight",
+    "estimate_weight_from_map_weight",
+    "optimal_estimate_weight",
+]
+
+
+@dataclass(frozen=True)
+class AdaptiveParams:
+    """Settings of ``htnn_adaptive`` (rules in the module docstring).
+
+    Attributes:
+        adapt_lambda: set lambda per frame (rules 1-2); otherwise the fixed paper lambda.
+        align_motion: remove the global camera translation before the frame difference (rule 3).
+        memory: time constant (frames) of the running means of D, d_A and the ANN's second difference.
+        warmup: frames tracked with the paper's lambda before adapting (the second difference needs 3).
+        lam_min, lam_max: bounds of the map weight lambda. The floor is the paper's lambda, so the rule only
+            moves weight toward the ANN when the CANN's lag dominates the disagreement: with a floor of 0.80
+            MotorRolling (a declared development sequence) fell to 0.074 precision against 0.387 at 0.92.
+        d_floor: floor (cells^2) of E|D|^2: the two argmaxes are integer cells, so |D|^2 carries about
+            2 x 2/12 cells^2 of quantisation even when the branches agree.
+        align_max_side: frames are area-downscaled to this longest side for the shift estimate.
+        align_min_response: phase-correlation peak below which the shift is not trusted.
+        align_min_shift: shifts below this (image pixels) are treated as zero.
+        redetect: take a remote ANN peak beyond the CANN's reach when it clearly out-scores the fused
+            location (rule 4).
+        jump_ratio: the score factor of rule 4 (scores measured above the response map's median).
+    """
+
+    adapt_lambda: bool = True
+    align_motion: bool = True
+    memory: float = 10.0
+    warmup: int = 5
+    lam_min: float = 0.92
+    lam_max: float = 1.0
+    d_floor: float = 0.5
+    align_max_side: int = 320
+    align_min_response: float = 0.05
+    align_min_shift: float = 0.25
+    redetect: bool = True
+    jump_ratio: float = 2.0
+
+    def __post_init__(self) -> None:
+        if not self.memory >= 1.0:
+            raise ValueError(f"memory must be >= 1 frame, got {self.memory}")
+        if not 0.0 <= self.lam_min <= self.lam_max <= 1.0:
+            raise ValueError(f"need 0 <= lam_min <= lam_max <= 1, got {self.lam_min}, {self.lam_max}")
+        if self.warmup < 0 or self.align_max_side < 16 or self.d_floor <= 0:
+            raise ValueError("warmup must be >= 0, align_max_side >= 16 and d_floor > 0")
+
+    def with_(self, **changes: object) -> AdaptiveParams:
+        return replace(self, **changes)
+
+
+# --- rule 1 and 2: the fusion weight -------------------------------------------------------------------
+
+
+def optimal_estimate_weight(mean_sq_disagreement: float, unshared_ann_variance: float) -> float:
+    """lam* = 1 - q / E|D|^2 clipped to [0, 1] (module docstring, rule 1)."""
+    if mean_sq_disagreement <= 0:
+        return 1.0
+    return float(min(1.0, max(0.0, 1.0 - unshared_ann_variance / mean_sq_disagreement)))
+
+
+def map_weight_from_estimate_weight(lam_est: float, w_ann_sq: float, w_cann_sq: float) -> float:
+    """lam_map giving the argmax of the map blend the position lam_est x_A + (1 - lam_est) x_C (rule 2)."""
+    num = lam_est * w_ann_sq
+    den = num + (1.0 - lam_est) * w_cann_sq
+    return float(num / den) if den > 0 else 1.0
+
+
+def estimate_weight_from_map_weight(lam_map: float, w_ann_sq: float, w_cann_sq: float) -> float:
+    """Inverse of :func:`map_weight_from_estimate_weight`."""
+    num = lam_map / w_ann_sq
+    den = num + (1.0 - lam_map) / w_cann_sq
+    return float(num / den) if den > 0 else 1.0
+
+
+def peak_width_sq(S: np.ndarray, step: int = 2, lo: float = 1.0, hi: float = 400.0) -> float:
+    """Squared curvature width w^2 = -S(p) h^2 / (S(p+h) + S(p-h) - 2 S(p)) at the argmax, averaged over
+    the two axes (a Gaussian exp(-d^2 / 2 w^2) gives w^2 up to O(h^2 / w^2)); circular indexing."""
+    n0, n1 = S.shape
+    i = int(np.argmax(S))
+    r, c = divmod(i, n1)
+    peak = float(S[r, c])
+    widths = []
+    for a, b in (
+        (S[(r + step) % n0, c], S[(r - step) % n0, c]),
+        (S[r, (c + step) % n1], S[r, (c - step) % n1]),
+    ):
+        curv = float(a) + float(b) - 2.0 * peak
+        if curv < 0 and peak > 0:
+            # exact for a Gaussian: log-ratio of the peak to its neighbours
+            ratio = peak / max(1e-12, 0.5 * (float(a) + float(b)))
+            w2 = step * step / (2.0 * math.log(ratio)) if ratio > 1.0 + 1e-12 else hi
+            widths.append(w2)
+        else:
+            widths.append(hi)
+    return float(min(hi, max(lo, 0.5 * (widths[0] + widths[1]))))
+
+
+class AdaptiveLambda:
+    """Online estimate of the fusion weight (rules 1-2); one instance per tracked sequence."""
+
+    def __init__(self, params: AdaptiveParams, lam_paper: float) -> None:
+        self.params = params
+        self.lam_paper = lam_paper
+        self.rate = 1.0 / params.memory
+        self.frames = 0
+        self.mean_D2 = 0.0  # E|D|^2 (cells^2)
+        self.mean_DdA = 0.0  # E[D . d_A]
+        self.mean_dA2 = 0.0  # E|d_A|^2
+        self.mean_acc2 = 0.0  # E|second difference of the ANN track|^2 (cells^2)
+        self.track: list[np.ndarray] = []  # last three ANN positions (image pixels)
+        self.last: dict[str, float] = {}
+
+    def _ema(self, old: float, new: float) -> float:
+        # plain mean while fewer than `memory` samples exist, EMA afterwards
+        rate = max(self.rate, 1.0 / self.frames)
+        return old + rate * (new - old)
+
+    def observe(
+        self, d_ann: np.ndarray, d_cann: np.ndarray, ann_image_pos: np.ndarray, cell_px: float
+    ) -> None:
+        """One frame: ANN and CANN peak offsets from the grid centre (cells), the ANN's image position."""
+        self.frames += 1
+        D = np.asarray(d_ann, float) - np.asarray(d_cann, float)
+        dA = np.asarray(d_ann, float)
+        self.mean_D2 = self._ema(self.mean_D2, float(D @ D))
+        self.mean_DdA = self._ema(self.mean_DdA, float(D @ dA))
+        self.mean_dA2 = self._ema(self.mean_dA2, float(dA @ dA))
+        self.track = [*self.track[-2:], np.asarray(ann_image_pos, float)]
+        if len(self.track) == 3:
+            acc = (self.track[2] - 2 * self.track[1] + self.track[0]) / max(cell_px, 1e-9)
+            n_acc = self.frames - 2
+            rate = max(self.rate, 1.0 / n_acc)
+            self.mean_acc2 += rate * (float(acc @ acc) - self.mean_acc2)
+
+    def weight(self, S_A: np.ndarray, S_C: np.ndarray) -> float:
+        """lambda for this frame's map fusion (call after :meth:`observe`)."""
+        p = self.params
+        if self.frames < max(p.warmup, 3):
+            self.last = {"lam": self.lam_paper}
+            return self.lam_paper
+        alpha = min(1.0, max(0.0, self.mean_DdA / self.mean_dA2)) if self.mean_dA2 > 0 else 1.0
+        s_A = self.mean_acc2 / 6.0
+        q = alpha * s_A
+        lam_est = optimal_estimate_weight(max(self.mean_D2, p.d_floor), q)
+        wa, wc = peak_width_sq(S_A), peak_width_sq(S_C)
+        lam = map_weight_from_estimate_weight(lam_est, wa, wc)
+        lam = float(min(p.lam_max, max(p.lam_min, lam)))
+        self.last = {"lam": lam, "lam_est": lam_est, "alpha": alpha, "s_A": s_A, "E_D2": self.mean_D2}
+        return lam
+
+
+def accept_remote_peak(
+    R: np.ndarray,
+    pos_ann: tuple[int, int],
+    pos_fused: tuple[int, int],
+    reach_sq: float,
+    ratio: float,
+) -> bool:
+    """Rule 4: True when the ANN peak is beyond the CANN's reach (squared cells) from the fused estimate
+    and out-scores it by ``ratio`` above the map's median."""
+    d = np.subtract(pos_ann, pos_fused).astype(float)
+    if float(d @ d) <= reach_sq:
+        return False
+    med = float(np.median(R))
+    top, here = float(R[pos_ann]) - med, float(R[pos_fused]) - med
+    return top > 0 and top > ratio * max(here, 0.0)
+
+
+# --- rule 3: camera motion -----------------------------------------------------------------------------
+
+
+def _small(gray: np.ndarray, max_side: int) -> tuple[np.ndarray, float]:
+    h, w = gray.shape[:2]
+    f = min(1.0, max_side / max(h, w))
+    if f >= 1.0:
+        return gray.astype(np.float32), 1.0
+    size = (max(16, int(round(w * f))), max(16, int(round(h * f))))
+    return cv2.resize(gray, size, interpolation=cv2.INTER_AREA).astype(np.float32), w / size[0]
+
+
+def _taper(shape: tuple[int, int], fraction: float = 0.25) -> np.ndarray:
+    """Separable Tukey window: flat in the middle so a target near the frame centre does not dominate."""
+    from scipy.signal.windows import tukey
+
+    return np.outer(tukey(shape[0], fraction), tukey(shape[1], fraction)).astype(np.float32)
+
+
+def global_shift(
+    prev_gray: np.ndarray,
+    gray: np.ndarray,
+    params: AdaptiveParams | None = None,
+    exclude: tuple[float, float, float, float] | None = None,
+) -> tuple[np.ndarray, float]:
+    """Camera translation (dy, dx) in image pixels such that ``gray(p) ~ prev_gray(p - shift)``, and the
+    phase-correlation peak. ``exclude`` = (cy, cx, h, w): a region (the target, enlarged by the caller)
+    filled with each frame's mean first, so the estimate sees only the background. Untrusted or
+    negligible shifts come back as zeros."""
+    p = params or AdaptiveParams()
+    if prev_gray.shape != gray.shape:
+        raise ValueError(f"frames differ in size: {prev_gray.shape} vs {gray.shape}")
+    a, f = _small(prev_gray, p.align_max_side)
+    b, _ = _small(gray, p.align_max_side)
+    if exclude is not None:
+        cy, cx, h, w = (v / f for v in exclude)
+        y0, y1 = int(max(0, cy - h / 2)), int(min(a.shape[0], cy + h / 2 + 1))
+        x0, x1 = int(max(0, cx - w / 2)), int(min(a.shape[1], cx + w / 2 + 1))
+        if y1 > y0 and x1 > x0:
+            a, b = a.copy(), b.copy()
+            a[y0:y1, x0:x1] = a.mean()
+            b[y0:y1, x0:x1] = b.mean()
+    (dx, dy), response = cv2.phaseCorrelate(a, b, _taper(a.shape))
+    shift = np.array([dy, dx], dtype=np.float64) * f
+    if not np.isfinite(shift).all() or response < p.align_min_response:
+        return np.zeros(2), float(response)
+    if float(np.hypot(*shift)) < p.align_min_shift:
+        shift = np.zeros(2)
+    return shift, float(response)

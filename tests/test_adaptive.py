@@ -1,0 +1,193 @@
+"""Adaptive fusion (htnn_adaptive): each rule against an independent expectation on constructed cases."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from htnn.adaptive import (
+    AdaptiveLambda,
+    AdaptiveParams,
+    accept_remote_peak,
+    estimate_weight_from_map_weight,
+    global_shift,
+    map_weight_from_estimate_weight,
+    optimal_estimate_weight,
+    peak_width_sq,
+)
+from htnn.fusion import FusionParams, motion_crop, motion_cue
+from htnn.trackers import make_config
+
+
+def _ct_model(v: float, sigma: float, eta: float, tau: float, steps: int, rng: np.random.Generator):
+    """The paper's continuous-time model, discretised finely: x* = v t, x_A = x* + AR(1) noise, and the
+    CANN centre as the first-order filter tau dx_C/dt + x_C = x_A. Returns x*, x_A, x_C (steps x 2)."""
+    dt = 0.05
+    phi = np.exp(-eta * dt)
+    x_star = np.outer(np.arange(steps) * dt, [v, 0.3 * v])
+    eps = np.zeros((steps, 2))
+    for t in range(1, steps):
+        eps[t] = phi * eps[t - 1] + np.sqrt(1 - phi**2) * sigma * rng.standard_normal(2)
+    x_a = x_star + eps
+    x_c = np.zeros_like(x_a)
+    x_c[0] = x_a[0] - tau * np.array([v, 0.3 * v])  # start in the stationary lag
+    for t in range(1, steps):
+        x_c[t] = x_c[t - 1] + dt / tau * (x_a[t - 1] - x_c[t - 1])
+    return x_star, x_a, x_c
+
+
+def test_optimal_weight_matches_brute_force_mse_minimum() -> None:
+    """lam* = 1 - (s_A - s_AC) / E|D|^2 is the argmin of the sample MSE of lam x_A + (1 - lam) x_C, found
+    here by a grid search over lam against the ground truth."""
+    rng = np.random.default_rng(0)
+    for v, sigma in ((0.5, 1.0), (2.0, 1.0), (0.1, 2.0)):
+        x_star, x_a, x_c = _ct_model(v, sigma, eta=1.0, tau=1.5, steps=40000, rng=rng)
+        grid = np.linspace(0, 1, 2001)
+        mse = [np.mean(np.sum((g * x_a + (1 - g) * x_c - x_star) ** 2, 1)) for g in grid]
+        brute = grid[int(np.argmin(mse))]
+        e_a, e_c = x_a - x_star, x_c - x_star
+        # q = s_A - s_AC with the ANN unbiased (Bias_A = 0): E[e_A . (e_A - e_C)]
+        q = np.mean(np.sum(e_a * (e_a - e_c), 1))
+        d2 = np.mean(np.sum((x_a - x_c) ** 2, 1))
+        assert optimal_estimate_weight(d2, q) == pytest.approx(brute, abs=2e-3)
+
+
+def test_optimal_weight_reproduces_the_papers_continuous_time_formula() -> None:
+    """In the continuous-time model lam* = |E D|^2 / E|D|^2 must equal Eq. ct_lambda_star."""
+    from htnn.theory.continuous import lambda_ct
+
+    rng = np.random.default_rng(1)
+    v, sigma, eta, tau = 0.8, 1.0, 0.7, 1.5
+    _, x_a, x_c = _ct_model(v, sigma, eta, tau, steps=200000, rng=rng)
+    D = x_a - x_c
+    ratio = float(np.sum(D.mean(0) ** 2) / np.mean(np.sum(D**2, 1)))
+    speed = v * np.hypot(1.0, 0.3)
+    assert ratio == pytest.approx(lambda_ct(tau, speed, sigma, eta), abs=0.03)
+
+
+def test_map_weight_conversion_matches_the_argmax_of_blended_gaussians() -> None:
+    """The argmax of lam_map S_A + (1 - lam_map) S_C for two nearby Gaussian peaks (fine 1D grid) lies at
+    lam_est x_A + (1 - lam_est) x_C with lam_est from the precision weighting."""
+    x = np.linspace(-30, 30, 600001)
+    for w_a, w_c, sep, lam_map in ((3.0, 7.6, 1.0, 0.92), (6.0, 7.6, 1.5, 0.5), (2.0, 5.0, 0.5, 0.3)):
+        s_a = np.exp(-((x - sep) ** 2) / (2 * w_a**2))
+        s_c = np.exp(-(x**2) / (2 * w_c**2))
+        peak = x[np.argmax(lam_map * s_a + (1 - lam_map) * s_c)]
+        lam_est = estimate_weight_from_map_weight(lam_map, w_a**2, w_c**2)
+        assert peak == pytest.approx(lam_est * sep, abs=0.02 * sep)
+        assert map_weight_from_estimate_weight(lam_est, w_a**2, w_c**2) == pytest.approx(lam_map)
+
+
+def test_peak_width_of_a_gaussian() -> None:
+    y, x = np.mgrid[:85, :85]
+    for w in (2.0, 5.0, 9.0):
+        S = np.exp(-((y - 40) ** 2 + (x - 50) ** 2) / (2 * w * w))
+        assert peak_width_sq(S) == pytest.approx(w * w, rel=1e-6)
+
+
+def _feed(est: AdaptiveLambda, d_ann, d_cann, track, S_A, S_C) -> list[float]:
+    lams = []
+    for da, dc, pos in zip(d_ann, d_cann, track, strict=True):
+        est.observe(da, dc, pos, cell_px=1.0)
+        lams.append(est.weight(S_A, S_C))
+    return lams
+
+
+def _gauss(w: float) -> np.ndarray:
+    y, x = np.mgrid[:85, :85]
+    return np.exp(-((y - 42) ** 2 + (x - 42) ** 2) / (2 * w * w))
+
+
+def test_adaptive_lambda_behaviour_on_constructed_motion() -> None:
+    """Smooth fast motion (the CANN lags by alpha d_A every frame, the ANN is exact) -> lam_est 1; a static
+    target with a jittering ANN -> lam_est near 0 and lambda at its floor; the paper's lambda before
+    warm-up."""
+    p = AdaptiveParams(lam_min=0.0)
+    S_A, S_C = _gauss(4.0), _gauss(7.6)
+    rng = np.random.default_rng(0)
+    n = 40
+    # fast smooth motion: 4 cells/frame, the CANN covers half of it
+    v = np.array([4.0, 0.0])
+    track = [v * t for t in range(n)]
+    est = AdaptiveLambda(p, lam_paper=0.92)
+    lams = _feed(est, [v] * n, [0.5 * v] * n, track, S_A, S_C)
+    assert lams[0] == 0.92
+    assert est.last["lam_est"] == pytest.approx(1.0) and est.last["alpha"] == pytest.approx(0.5)
+    assert lams[-1] == pytest.approx(1.0)
+    # static target, white ANN jitter of 2 cells; the CANN follows half of each jump
+    jitter = rng.normal(0, 2.0, (n, 2))
+    est = AdaptiveLambda(p, lam_paper=0.92)
+    d_ann = [jitter[t] - (jitter[t - 1] if t else 0) for t in range(n)]
+    lams = _feed(est, d_ann, [0.5 * d for d in d_ann], list(jitter), S_A, S_C)
+    assert est.last["lam_est"] < 0.35
+    assert lams[-1] < 0.2
+    # the default floor is the paper's lambda
+    est = AdaptiveLambda(AdaptiveParams(), lam_paper=0.92)
+    assert min(_feed(est, d_ann, [0.5 * d for d in d_ann], list(jitter), S_A, S_C)) == pytest.approx(0.92)
+
+
+def test_remote_peak_rule() -> None:
+    """Rule 4: a remote peak that clearly out-scores the fused location is taken; a nearby one (inside
+    the CANN's reach) or a comparable one is left to the fusion."""
+    R = np.zeros((85, 85))
+    R[42, 42] = 1.0  # fused location's score
+    R[10, 70] = 3.0  # remote, 3x
+    R[45, 44] = 3.0  # near
+    reach = 60.0
+    assert accept_remote_peak(R, (10, 70), (42, 42), reach, 2.0)
+    assert not accept_remote_peak(R, (45, 44), (42, 42), reach, 2.0)
+    R[10, 70] = 1.5
+    assert not accept_remote_peak(R, (10, 70), (42, 42), reach, 2.0)
+
+
+def _textured(shape, seed):
+    rng = np.random.default_rng(seed)
+    t = ndimage.gaussian_filter(rng.uniform(0, 1, shape), 2.0)
+    return 255 * (t - t.min()) / (t.max() - t.min())  # full-contrast texture
+
+
+def test_global_shift_recovers_a_camera_pan() -> None:
+    world = _textured((400, 520), 0)
+    prev = world[50:290, 60:380]
+    for dy, dx in ((3, -5), (-7, 2), (0, 0)):
+        cur = world[50 - dy : 290 - dy, 60 - dx : 380 - dx]  # cur(p) = prev(p - (dy, dx))
+        shift, response = global_shift(prev.astype(np.uint8), cur.astype(np.uint8))
+        assert shift == pytest.approx([dy, dx], abs=0.15) and response > 0.5
+    with pytest.raises(ValueError, match="differ in size"):
+        global_shift(prev.astype(np.uint8), world.astype(np.uint8))
+
+
+def test_aligned_motion_cue_ignores_the_panning_background() -> None:
+    """Panning camera + independently moving target: with the shift removed M peaks on the target and
+    the background stays dark; without it M lights up the whole crop."""
+    world = _textured((420, 540), 1)
+    target = np.full((24, 24), 255.0)
+    dy, dx = 4, -6
+    frames = []
+    for t, (ty, tx) in enumerate(((150, 160), (150, 170))):
+        f = world[60 - t * dy : 300 - t * dy, 80 - t * dx : 400 - t * dx].copy()
+        f[ty : ty + 24, tx : tx + 24] = target
+        frames.append(f.astype(np.uint8))
+    shift, _ = global_shift(frames[0], frames[1], exclude=(162.0, 170.0, 48.0, 60.0))
+    assert shift == pytest.approx([dy, dx], abs=0.3)
+    centre, side, n, fp = (162.0, 175.0), 120.0, 85, FusionParams()
+    cur = motion_crop(frames[1], centre, side, n)
+    plain = motion_cue(motion_crop(frames[0], centre, side, n), cur, fp, n)
+    aligned = motion_cue(
+        motion_crop(frames[0], (centre[0] - shift[0], centre[1] - shift[1]), side, n), cur, fp, n
+    )
+    border = np.ones((n, n), bool)
+    border[20:65, 20:65] = False  # the target and its smoothing halo sit inside
+    assert aligned[border].mean() < 0.2 * plain[border].mean()
+    assert aligned.max() > 5 * aligned[border].mean()
+
+
+def test_registry_builds_the_adaptive_variant_only_on_request() -> None:
+    assert make_config("htnn").adaptive is None
+    cfg = make_config("htnn_adaptive", jump_ratio=3.0, lam_min=0.9)
+    assert cfg.adaptive == AdaptiveParams(jump_ratio=3.0, lam_min=0.9)
+    with pytest.raises(KeyError, match="jump_ratio"):
+        make_config("htnn", jump_ratio=3.0)
+    with pytest.raises(ValueError, match="lam_min"):
+        AdaptiveParams(lam_min=0.95, lam_max=0.9)
