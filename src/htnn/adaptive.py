@@ -174,9 +174,9 @@ class AdaptiveLambda:
         self.track: list[np.ndarray] = []  # last three ANN positions (image pixels)
         self.last: dict[str, float] = {}
 
-    def _ema(self, old: float, new: float) -> float:
+    def _ema(self, old: float, new: float, samples: int) -> float:
         # plain mean while fewer than `memory` samples exist, EMA afterwards
-        rate = max(self.rate, 1.0 / self.frames)
+        rate = max(self.rate, 1.0 / samples)
         return old + rate * (new - old)
 
     def observe(
@@ -186,18 +186,17 @@ class AdaptiveLambda:
         self.frames += 1
         D = np.asarray(d_ann, float) - np.asarray(d_cann, float)
         dA = np.asarray(d_ann, float)
-        self.mean_D2 = self._ema(self.mean_D2, float(D @ D))
-        self.mean_DdA = self._ema(self.mean_DdA, float(D @ dA))
-        self.mean_dA2 = self._ema(self.mean_dA2, float(dA @ dA))
+        self.mean_D2 = self._ema(self.mean_D2, float(D @ D), self.frames)
+        self.mean_DdA = self._ema(self.mean_DdA, float(D @ dA), self.frames)
+        self.mean_dA2 = self._ema(self.mean_dA2, float(dA @ dA), self.frames)
         self.track = [*self.track[-2:], np.asarray(ann_image_pos, float)]
         if len(self.track) == 3:
             acc = (self.track[2] - 2 * self.track[1] + self.track[0]) / max(cell_px, 1e-9)
-            n_acc = self.frames - 2
-            rate = max(self.rate, 1.0 / n_acc)
-            self.mean_acc2 += rate * (float(acc @ acc) - self.mean_acc2)
+            self.mean_acc2 = self._ema(self.mean_acc2, float(acc @ acc), self.frames - 2)
 
-    def weight(self, S_A: np.ndarray, S_C: np.ndarray) -> float:
-        """lambda for this frame's map fusion (call after :meth:`observe`)."""
+    def weight(self, S_A: np.ndarray, S_C: np.ndarray, w_ann_sq: float | None = None) -> float:
+        """lambda for this frame's map fusion (call after :meth:`observe`); ``w_ann_sq`` is
+        ``peak_width_sq(S_A)`` when the caller already has it."""
         p = self.params
         if self.frames < max(p.warmup, 3):
             self.last = {"lam": self.lam_paper}
@@ -206,7 +205,8 @@ class AdaptiveLambda:
         s_A = self.mean_acc2 / 6.0
         q = alpha * s_A
         lam_est = optimal_estimate_weight(max(self.mean_D2, p.d_floor), q)
-        wa, wc = peak_width_sq(S_A), peak_width_sq(S_C)
+        wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
+        wc = peak_width_sq(S_C)
         lam = map_weight_from_estimate_weight(lam_est, wa, wc)
         lam = float(min(p.lam_max, max(p.lam_min, lam)))
         self.last = {"lam": lam, "lam_est": lam_est, "alpha": alpha, "s_A": s_A, "E_D2": self.mean_D2}

@@ -152,13 +152,16 @@ class SiamFCBranch:
 
     def cell_to_displacement(self, loc: np.ndarray | tuple[float, float], frame: AnnFrame) -> np.ndarray:
         """Image displacement (dy, dx) of grid cell ``loc`` from the grid centre (MapToImage)."""
-        p = self.params
         disp_cells = np.asarray(loc, dtype=np.float64) - (self.n - 1) / 2.0
-        return disp_cells * p.cell_pixels * frame.x_sz / p.instance_sz
+        return disp_cells * self.cell_size(frame)
+
+    def cell_size(self, frame: AnnFrame) -> float:
+        """Image pixels per grid cell at the chosen scale (SPEC section 1)."""
+        return self.params.cell_pixels * frame.x_sz / self.params.instance_sz
 
     def footprint(self, frame: AnnFrame) -> float:
         """Image-pixel side of the N x N response footprint at the chosen scale (SPEC section 5)."""
-        return self.n * self.params.cell_pixels * frame.x_sz / self.params.instance_sz
+        return self.n * self.cell_size(frame)
 
     def apply(self, loc: np.ndarray | tuple[float, float], frame: AnnFrame) -> np.ndarray:
         """Move the centre to grid cell ``loc`` (Eq. center_update), damp the size (Eq. scale_update)."""

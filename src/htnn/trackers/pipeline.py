@@ -197,21 +197,21 @@ class HybridTracker(Tracker):
         elif cfg.decode == "cann":
             loc = pos_cann
         else:
+            w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
             if self.adaptive_lambda is not None:
                 c = n // 2
-                cell_px = self.branch.params.cell_pixels * ann.x_sz / self.branch.params.instance_sz
                 self.adaptive_lambda.observe(
                     np.subtract(pos_ann, c),
                     np.subtract(pos_cann, c),
                     self.branch.center + self.branch.cell_to_displacement(pos_ann, ann),
-                    cell_px,
+                    self.branch.cell_size(ann),
                 )
-                lam = self.adaptive_lambda.weight(ann.S_A, S_C)
+                lam = self.adaptive_lambda.weight(ann.S_A, S_C, w_ann_sq)
             S_H = estimation_fusion(ann.S_A, S_C, lam)
             loc = _argmax2d(S_H)
             if cfg.adaptive is not None and cfg.adaptive.redetect:
                 a_cells = cfg.cann.a * n / (2 * np.pi)
-                reach_sq = peak_width_sq(ann.S_A) + 2 * a_cells**2
+                reach_sq = w_ann_sq + 2 * a_cells**2
                 if accept_remote_peak(ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio):
                     loc = pos_ann
 
