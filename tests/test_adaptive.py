@@ -15,6 +15,7 @@ from htnn.adaptive import (
     map_weight_from_estimate_weight,
     optimal_estimate_weight,
     peak_width_sq,
+    scale_at,
 )
 from htnn.fusion import FusionParams, motion_crop, motion_cue
 from htnn.trackers import make_config
@@ -191,3 +192,18 @@ def test_registry_builds_the_adaptive_variant_only_on_request() -> None:
         make_config("htnn", jump_ratio=3.0)
     with pytest.raises(ValueError, match="lam_min"):
         AdaptiveParams(lam_min=0.95, lam_max=0.9)
+
+
+def test_scale_at_the_fused_location() -> None:
+    """Rule 5: a distractor's strong peak on the small scale no longer sizes the box once fusion put the
+    target elsewhere; at the ANN's own peak the conditional argmax is SiamFC's joint argmax."""
+    yy, xx = np.mgrid[:85, :85]
+    bump = lambda cy, cx, h: h * np.exp(-((yy - cy) ** 2 + (xx - cx) ** 2) / 18.0)  # noqa: E731
+    R = np.stack([bump(10, 10, 5.0) + bump(40, 40, 2.0), bump(40, 40, 2.5), bump(40, 40, 3.0)])
+    assert int(np.argmax(R.reshape(3, -1).max(axis=1))) == 0  # SiamFC follows the distractor's scale
+    assert scale_at(R, (40, 40)) == 2
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        maps = rng.random((3, 17, 17))
+        s, i = divmod(int(np.argmax(maps)), 17 * 17)
+        assert scale_at(maps, divmod(i, 17)) == s

@@ -358,6 +358,24 @@ def test_cli_experiment(fake_root: Path, tmp_path: Path) -> None:
     )
 
 
+def test_tune_dataset_options_reach_the_training_split(fake_root: Path, tmp_path: Path) -> None:
+    """``--tune-dataset-opt subset=train`` is a loader option of the training benchmark, not the reported."""
+    import argparse
+
+    from htnn.commands.experiment import build_context, build_options, register
+
+    parser = argparse.ArgumentParser()
+    register(parser.add_subparsers())
+    argv = ["experiment", "tune", "--dataset", "fake", "--root", str(fake_root), "--loader", LOADER]
+    argv += ["--out", str(tmp_path / "o"), "--tune-dataset", "got10k", "--tune-root", str(tmp_path)]
+    argv += ["--tune-dataset-opt", "subset=train", "--tune-dataset-opt", "nan_absent=false"]
+    args = parser.parse_args(argv)
+    ctx = build_context(args)
+    (train,) = build_options(args, ctx).tune_train
+    assert train.dataset.options == {"subset": "train", "nan_absent": False}
+    assert ctx.selections[0].dataset.options == {}
+
+
 class _Tagged:
     """The fake set with ``still`` tagged as coming from another source benchmark."""
 

@@ -104,7 +104,7 @@ def test_head_sidecar_is_read_and_arguments_override(tmp_path: Path) -> None:
 
 
 @needs_weights
-@pytest.mark.parametrize("precision", ["fp32", "bf16"])
+@pytest.mark.parametrize("precision", ["fp32", "bf16", "int8"])
 def test_parity_with_original_matlab_features(original_weights: Path, precision: str) -> None:
     import scipy.io
 
@@ -118,4 +118,7 @@ def test_parity_with_original_matlab_features(original_weights: Path, precision:
     feats = net.features(torch.from_numpy(img).permute(2, 0, 1)[None].float())[0].permute(1, 2, 0).numpy()
     assert feats.shape == ref.shape
     cosine = float((feats * ref).sum() / np.linalg.norm(feats) / np.linalg.norm(ref))
-    assert cosine >= 0.999, cosine
+    from htnn.siamfc.quantize import cpu_has_vnni
+
+    # int8 keeps the 0.999 with full-range activations (VNNI); the 7-bit fallback measured 0.998.
+    assert cosine >= (0.998 if precision == "int8" and not cpu_has_vnni() else 0.999), cosine

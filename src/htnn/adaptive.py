@@ -37,6 +37,14 @@ Rule 4: re-detection beyond the CANN's reach.
     ANN's alone: when the ANN peak lies beyond that reach from the fused estimate and its raw score above
     the map's median exceeds the fused location's by the factor ``jump_ratio``, the ANN peak is taken.
 
+Rule 5: the scale at the fused location.
+    SiamFC takes the scale and the position from one joint argmax of the penalised responses over (scale,
+    cell). Once fusion puts the target at a cell other than the ANN's peak, the scale that best explains
+    the target there is the conditional argmax over scales of the penalised response at that cell; the
+    joint argmax would size the box after whatever the ANN peak sits on (a distractor, or a position the
+    fusion rejected). Where the fused cell is the ANN's peak nothing changes, so this reduces to SiamFC.
+    Measured on the tuning subset it lowered Pr and SR, so it is available (``rescale=True``) but off.
+
 Rule 3: camera-motion compensation of the motion cue.
     The global translation between consecutive frames (phase correlation of the downscaled frames under a
     flat-top Tukey taper, with the target's neighbourhood, twice its size, filled with the frame mean, so
@@ -62,6 +70,7 @@ __all__ = [
     "map_weight_from_estimate_weight",
     "estimate_weight_from_map_weight",
     "optimal_estimate_weight",
+    "scale_at",
 ]
 
 
@@ -84,7 +93,13 @@ class AdaptiveParams:
         align_min_shift: shifts below this (image pixels) are treated as zero.
         redetect: take a remote ANN peak beyond the CANN's reach when it clearly out-scores the fused
             location (rule 4).
-        jump_ratio: the score factor of rule 4 (scores measured above the response map's median).
+        jump_ratio: the score factor of rule 4 (scores measured above the response map's median). 1.5 was
+            selected on the declared tuning subset of the generated training split (50 sequences; 2.0, the
+            first design value, gave +1.0 / +1.2 Pr / SR over ANN^SiamFC there, 1.5 gave +1.6 / +1.3 and no
+            frame-rate or camera group below ANN^SiamFC; ``docs/results/adaptive/README.md``).
+        rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
+            generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
+            (``docs/results/adaptive/README.md``).
     """
 
     adapt_lambda: bool = True
@@ -98,7 +113,8 @@ class AdaptiveParams:
     align_min_response: float = 0.05
     align_min_shift: float = 0.25
     redetect: bool = True
-    jump_ratio: float = 2.0
+    jump_ratio: float = 1.5
+    rescale: bool = False
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -110,6 +126,14 @@ class AdaptiveParams:
 
     def with_(self, **changes: object) -> AdaptiveParams:
         return replace(self, **changes)
+
+
+# --- rule 5: the scale at the fused location --------------------------------------------------------
+
+
+def scale_at(responses: np.ndarray, loc: tuple[int, int]) -> int:
+    """Index of the scale whose penalised response (S x N x N) is highest at cell ``loc`` (rule 5)."""
+    return int(np.argmax(responses[:, loc[0], loc[1]]))
 
 
 # --- rule 1 and 2: the fusion weight -------------------------------------------------------------------

@@ -58,7 +58,7 @@ def run_speed_benchmark(
     """Records ``{"tracker", "precision", "fps", "success_rate", "dtype", "frames", "seconds", ...}``.
 
     ``precision`` is the mean precision at 20 px over the sequences (the toolkit's metric), ``dtype`` the
-    network's arithmetic (bf16 or fp32), ``fps`` tracked frames (after the first) per second, end to end
+    network's arithmetic (bf16, fp32 or int8), ``fps`` tracked frames (after the first) per second, end to end
     (frame decoding, crops, network, CANN, fusion). Sequences default to the real ones of
     ``../shared/data``. All trackers and precisions run interleaved frame by frame.
     """

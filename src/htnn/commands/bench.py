@@ -39,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="sequence folders (default: the real sequences of ../shared/data)",
     )
     s.add_argument("--max-frames", type=int, default=None, help="frames per sequence (default all)")
-    s.add_argument("--precision", choices=("bf16", "fp32", "both"), default="bf16")
+    s.add_argument(
+        "--precision",
+        default="bf16",
+        help="bf16, fp32, int8, comma-separated ones, 'both' (bf16,fp32) or 'all' (bf16,fp32,int8)",
+    )
     s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     s.add_argument("--json", type=Path, default=None, help="write records {tracker, precision, fps, ...}")
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="PARAM=VALUE")
@@ -77,8 +81,14 @@ def run_cann(args: argparse.Namespace) -> int:
 def run_speed(args: argparse.Namespace) -> int:
     from htnn.bench.speed import format_speed_table, run_speed_benchmark
     from htnn.evaluation.runner import parse_assignments
+    from htnn.siamfc.network import PRECISIONS
 
-    precisions = ("bf16", "fp32") if args.precision == "both" else (args.precision,)
+    named = {"both": "bf16,fp32", "all": ",".join(PRECISIONS)}
+    precisions = tuple(p for p in named.get(args.precision, args.precision).split(",") if p)
+    bad = [p for p in precisions if p not in PRECISIONS]
+    if bad:
+        known = ", ".join(PRECISIONS)
+        raise SystemExit(f"htnn bench speed: unknown precision {bad[0]!r}; use {known}, both or all")
     records = run_speed_benchmark(
         trackers=[t for t in args.trackers.split(",") if t],
         weights=args.weights,

@@ -114,6 +114,14 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument("--tune-dataset", default=None, help="training benchmark name")
     e.add_argument("--tune-root", default=None, help="training benchmark root")
+    e.add_argument(
+        "--tune-dataset-opt",
+        dest="tune_dataset_opts",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="loader option of the training benchmark (e.g. subset=train), repeatable",
+    )
     e.add_argument("--objective", choices=("precision", "success_rate", "auc", "vne"), default="precision")
     e.add_argument(
         "--evaluate-best", action="store_true", help="also score the best tuned config on the report split"
@@ -214,7 +222,7 @@ def build_options(args: argparse.Namespace, ctx) -> object:
     """The :class:`AllOptions` of parsed arguments."""
     import dataclasses
 
-    from htnn.evaluation.runner import DatasetSpec
+    from htnn.evaluation.runner import DatasetSpec, parse_assignments
     from htnn.experiments.common import Selection
     from htnn.experiments.report import AllOptions
     from htnn.experiments.sensitivity import parse_grids
@@ -226,7 +234,7 @@ def build_options(args: argparse.Namespace, ctx) -> object:
             ds = DatasetSpec(
                 args.tune_dataset,
                 args.tune_root or ctx.selections[0].dataset.root,
-                {},
+                parse_assignments(args.tune_dataset_opts),
                 args.stride,
                 args.loader,
             )

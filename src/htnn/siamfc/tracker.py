@@ -18,7 +18,7 @@ import torch
 
 from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
-from htnn.siamfc.network import SiamNet
+from htnn.siamfc.network import PRECISIONS, SiamNet
 
 __all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
 
@@ -39,7 +39,8 @@ class SiamFCParams:
         response_sz: SiamFC's response side (17).
         response_up: upsampling factor; 5 gives the 85-cell CANN grid, 16 SiamFC's classic 272 cells.
         total_stride: backbone stride (8).
-        precision: ``"bf16"`` (channels-last bf16 autocast, default on CPUs with AMX) or ``"fp32"``.
+        precision: ``"bf16"`` (channels-last bf16 autocast, the default), ``"fp32"``, or ``"int8"``
+            (post-training-quantised backbone, :mod:`htnn.siamfc.quantize`; fastest on CPUs without AMX).
     """
 
     exemplar_sz: int = 127
@@ -60,8 +61,8 @@ class SiamFCParams:
             raise ValueError(f"scale_num must be odd and >= 1, got {self.scale_num}")
         if self.response_up < 1:
             raise ValueError(f"response_up must be >= 1, got {self.response_up}")
-        if self.precision not in ("bf16", "fp32"):
-            raise ValueError(f"precision must be 'bf16' or 'fp32', got {self.precision!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
 
     @property
     def grid(self) -> int:
@@ -86,6 +87,7 @@ class AnnFrame:
     scale_id: int  # index of the chosen scale
     x_sz: float  # the chosen scale's search side in image pixels
     peak_scores: np.ndarray  # penalised peak per scale
+    R_scales: np.ndarray | None = None  # every scale's penalised upsampled response (S x N x N)
 
 
 class SiamFCBranch:
@@ -148,6 +150,7 @@ class SiamFCBranch:
             scale_id=scale_id,
             x_sz=self.x_sz * self.scale_factors[scale_id],
             peak_scores=peak_scores,
+            R_scales=ups,
         )
 
     def cell_to_displacement(self, loc: np.ndarray | tuple[float, float], frame: AnnFrame) -> np.ndarray:

@@ -24,7 +24,14 @@ import cv2
 import numpy as np
 import torch
 
-from htnn.adaptive import AdaptiveLambda, AdaptiveParams, accept_remote_peak, global_shift, peak_width_sq
+from htnn.adaptive import (
+    AdaptiveLambda,
+    AdaptiveParams,
+    accept_remote_peak,
+    global_shift,
+    peak_width_sq,
+    scale_at,
+)
 from htnn.cann import CANN, CANNParams
 from htnn.fusion import (
     FusionParams,
@@ -214,6 +221,9 @@ class HybridTracker(Tracker):
                 reach_sq = w_ann_sq + 2 * a_cells**2
                 if accept_remote_peak(ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio):
                     loc = pos_ann
+            if cfg.adaptive is not None and cfg.adaptive.rescale and tuple(loc) != tuple(pos_ann):
+                # the grid (and so the displacement) stays the chosen scale's; only the size follows
+                ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
 
         box = self.branch.apply(loc, ann)
         if self.cann is not None:
