@@ -10,9 +10,11 @@ from htnn.adaptive import (
     AdaptiveLambda,
     AdaptiveParams,
     accept_remote_peak,
+    ann_fluctuation,
     estimate_weight_from_map_weight,
     global_shift,
     map_weight_from_estimate_weight,
+    match_illumination,
     optimal_estimate_weight,
     peak_width_sq,
     scale_at,
@@ -207,3 +209,54 @@ def test_scale_at_the_fused_location() -> None:
         maps = rng.random((3, 17, 17))
         s, i = divmod(int(np.argmax(maps)), 17 * 17)
         assert scale_at(maps, divmod(i, 17)) == s
+
+
+def test_two_lag_fluctuation_separates_ann_noise_from_target_acceleration() -> None:
+    """x_A = x + e with white e (s_A = E|e|^2 = 2 * 1.5^2) and a nearly-constant-velocity target (velocity
+    random walk, sigma_w = 2 cells/frame^2 per axis): the lag-1 estimate m1 / 6 counts the target's
+    acceleration (sigma_w^2 = 8 in 2-D, so m1 / 6 = s_A + 8 / 6); the two-lag estimate recovers s_A."""
+    rng = np.random.default_rng(3)
+    n = 200_000
+    v = np.cumsum(rng.normal(0, 2.0, (n, 2)), axis=0)
+    x = np.cumsum(v, axis=0)
+    x_ann = x + rng.normal(0, 1.5, (n, 2))
+    m1 = np.mean(np.sum((x_ann[2:] - 2 * x_ann[1:-1] + x_ann[:-2]) ** 2, axis=1))
+    m2 = np.mean(np.sum((x_ann[4:] - 2 * x_ann[2:-2] + x_ann[:-4]) ** 2, axis=1))
+    s_true = 2 * 1.5**2
+    assert ann_fluctuation(m1, m2, "one_lag") == pytest.approx(s_true + 8 / 6, rel=0.03)
+    assert ann_fluctuation(m1, m2, "two_lag") == pytest.approx(s_true, rel=0.05)
+    assert ann_fluctuation(m1, None, "two_lag") == pytest.approx(m1 / 6)  # before lag 2 exists
+    assert ann_fluctuation(1.0, 100.0, "two_lag") == 0.0  # acceleration only: clipped, not negative
+    with pytest.raises(ValueError, match="fluctuation"):
+        AdaptiveParams(fluctuation="three_lag")
+
+
+def test_illumination_matched_motion_cue_ignores_a_lighting_change() -> None:
+    """Rule 6: a global gain/offset change (exposure) lights up the paper's M over the whole textured crop;
+    matched, M stays dark there and peaks on the moving target; with constant lighting nothing changes."""
+    world = 30 + 0.6 * _textured((240, 320), 2)  # 30..183: no clipping after the change
+    target = np.full((20, 20), 10.0)
+    frames = []
+    for tx, gain, offset in ((140, 1.0, 0.0), (148, 1.3, 10.0)):
+        f = world.copy()
+        f[110:130, tx : tx + 20] = target
+        frames.append(np.clip(f * gain + offset, 0, 255).astype(np.uint8))
+    centre, side, n, fp = (120.0, 155.0), 150.0, 85, FusionParams()
+    prev, cur = (motion_crop(f, centre, side, n) for f in frames)
+    k = n / side  # cells per pixel: the target box (20 x 28 px with its motion) in crop cells
+    box = (int(42 - 10 * k), int(43 + 10 * k), int(42 - 20 * k), int(43 + 20 * k))
+    plain = motion_cue(prev, cur, fp, n)
+    matched = motion_cue(match_illumination(prev, cur, exclude=box), cur, fp, n)
+    border = np.ones((n, n), bool)
+    border[25:60, 20:65] = False
+    assert matched[border].mean() < 0.25 * plain[border].mean()
+    assert matched.max() > 5 * matched[border].mean()
+    same = match_illumination(prev, prev, exclude=box)  # constant lighting: the crop comes back
+    assert np.abs(same - prev).max() < 1e-3
+    # pixels outside the image (valid False) keep their value; a flat background is left as it is
+    valid = np.ones((n, n), bool)
+    valid[:, :10] = False
+    out = match_illumination(prev, cur, valid=valid, exclude=box)
+    assert np.array_equal(out[:, :10], prev[:, :10].astype(np.float32))
+    flat = np.full((n, n), 50, np.uint8)
+    assert np.allclose(match_illumination(flat, flat + 20), 70.0)

@@ -153,6 +153,25 @@ def test_every_variant_runs_and_records_diagnostics(tmp_path: Path, name: str) -
         assert d.M.shape == (85, 85) and diags[0].M.max() > 0
 
 
+def test_photometric_rule_in_the_tracker_cancels_a_lighting_change(tmp_path: Path) -> None:
+    """Rule 6 inside the tracker: a static scene whose exposure jumps by x1.3 + 10 (no motion at all)
+    lights up the paper's M everywhere; with ``photometric=True`` M stays near zero."""
+    rng = np.random.default_rng(2)
+    scene = rng.integers(30, 180, (120, 160, 3)).astype(np.float64)
+    images = [scene.astype(np.uint8), np.clip(scene * 1.3 + 10, 0, 255).astype(np.uint8)]
+    box = np.array([60.0, 40.0, 24.0, 24.0])
+    peaks = {}
+    for photometric in (False, True):
+        tracker = build_tracker(
+            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
+            photometric=photometric, align_motion=False,
+        )  # fmt: skip
+        tracker.track(images, box)
+        peaks[photometric] = float(tracker.diagnostics[0].M.max())
+    assert peaks[False] > 0.05
+    assert peaks[True] < 0.05 * peaks[False]
+
+
 def test_bad_boxes_and_images_get_clear_errors(tmp_path: Path) -> None:
     images, boxes = _moving_square(2)
     tracker = build_tracker("htnn", weights=_random_weights(tmp_path), precision="fp32")

@@ -197,6 +197,34 @@ def test_other_config_is_not_reused(data, tmp_path):
     assert boxes[1, 0] == 3.0  # GT x = 2, shifted by dx = 1
 
 
+def test_registry_trackers_are_keyed_by_their_resolved_defaults(data, tmp_path, monkeypatch):
+    """A default spelled out hits the same results as leaving it out; a default changed in the code (here
+    the paper's lambda, patched) is another configuration, not a silent reuse of the old results."""
+    from htnn.trackers import registry
+
+    out = tmp_path / "out"
+    run_evaluation(_dataset(data), [TrackerSpec("htnn")], out, progress=False)
+    first = _results(out)
+    cfg = json.loads((out / "results" / "htnn" / "config.json").read_text())
+    assert cfg["resolved"]["config"]["fusion"]["lam"] == 0.92  # the exact settings beside the results
+    spelled_out = [TrackerSpec("htnn", params={"lambda": 0.92, "tau_c": 0.71, "record": True})]
+    s = run_evaluation(_dataset(data), spelled_out, out, progress=False)
+    assert s["trackers"]["htnn"]["sequences"] == 3 and _results(out) == first
+    original = registry.make_config
+    monkeypatch.setattr(registry, "make_config", lambda v, **p: original(v, **{"lam": 0.5, **p}))
+    with pytest.raises(ConfigMismatchError):
+        run_evaluation(_dataset(data), [TrackerSpec("htnn")], out, progress=False)
+    # a file parameter is keyed by its content: a retrained HSTNN head is another configuration
+    head = tmp_path / "head.pth"
+    head.write_bytes(b"one")
+    spec = TrackerSpec("hstnn", params={"head": str(head)})
+    from htnn.evaluation.runner import _config_hash, _tracker_config
+
+    before = _config_hash(_tracker_config(spec, _dataset(data), 0, None))
+    head.write_bytes(b"two")
+    assert _config_hash(_tracker_config(spec, _dataset(data), 0, None)) != before
+
+
 def test_interrupt_keeps_finished_sequences(data, tmp_path, monkeypatch):
     out, counters = tmp_path / "out", tmp_path / "counters"
     counters.mkdir()
@@ -223,6 +251,28 @@ def test_stride_and_skip_first(data, tmp_path):
         _dataset(data, name="got10k"), _trackers(), tmp_path / "b", sequences=["diag"], progress=False
     )
     assert s["trackers"]["constant"]["success_rate"] == 0.0
+
+
+def test_stride_offset_tracks_another_phase(data, tmp_path):
+    """Stride 3 from frame 1: frames 1, 4, 7, ... of each sequence, initialised at frame 1's box; another
+    phase is another configuration; an offset outside [0, stride) is refused."""
+    ds = _dataset(data, stride=3)
+    shifted = DatasetSpec(ds.name, ds.root, {}, 3, LOADER, stride_offset=1)
+    s = run_evaluation(shifted, _trackers(), tmp_path / "a", progress=False)
+    assert s["trackers"]["oracle"]["frames"] == 3 + 3 + 4  # diag 10, still 8, zigzag 12 frames
+    gt = T.load_fake_dataset(str(data))["zigzag"].boxes
+    got = np.loadtxt(tmp_path / "a" / "results" / "oracle" / "zigzag.txt", delimiter=",")
+    assert np.allclose(got, gt[1::3], atol=1e-3)
+    const = np.loadtxt(tmp_path / "a" / "results" / "constant" / "zigzag.txt", delimiter=",")
+    assert np.allclose(const, gt[1], atol=1e-3)  # the constant tracker keeps its initial box
+    with pytest.raises(ConfigMismatchError):
+        run_evaluation(
+            DatasetSpec(ds.name, ds.root, {}, 3, LOADER, stride_offset=2), _trackers(), tmp_path / "a"
+        )
+    seq = T.load_fake_dataset(str(data))["diag"]
+    with pytest.raises(ValueError, match="offset must be in"):
+        seq.subsample(3, 3)
+    assert [p.name for p in seq.subsample(4, 2).frame_paths] == [p.name for p in seq.frame_paths[2::4]]
 
 
 def test_local_workers_match_in_process(data, tmp_path):

@@ -14,10 +14,18 @@ Rule 1: lambda from the MSE-optimal convex weight, estimated online.
     q = alpha s_A, with alpha the CANN's residual (lag) fraction. Both factors are estimated online:
     alpha by regressing D on the ANN displacement d_A = x_A - c (the lag is alpha d_A: the one-step
     analysis' finite-response bias, which grows toward 1 once d_A leaves the bump width a), and s_A from
-    the second difference of the ANN's own image-space track, whose mean square is 6 s_A for white
-    fluctuation (an upper bound of s_A's filterable part for correlated fluctuation, so the rule leans to
-    the ANN side). Fast motion or sparse frames make the lag dominate E|D|^2 and push lam toward 1;
-    jitter of the ANN around a slow target pulls it toward the CANN.
+    second differences of the ANN's own image-space track. For x_A,t = x_t + e_t with white e, a second
+    difference at any lag k, e_t - 2 e_(t-k) + e_(t-2k), has mean square 6 s_A; the target's own motion
+    adds to it, and under the discrete white-acceleration model (v_t = v_(t-1) + w_t, the standard
+    nearly-constant-velocity model) it adds sigma_w^2 at lag 1 and 6 sigma_w^2 at lag 2. The two lags
+    separate the terms: s_A = (6 m_1 - m_2) / 30, sigma_w^2 = (m_2 - m_1) / 5 (m_k: mean square of the
+    lag-k second difference), clipped at 0 (``fluctuation="two_lag"``). The default, the lag-1 value
+    m_1 / 6 (``"one_lag"``), counts the target's acceleration as ANN noise too, so it overstates s_A and
+    leans toward the CANN; measured on the 200 generated training sequences the unbiased two-lag value
+    moved lam toward the ANN and gave up the gains (adaptive - SiamFC Pr / SR +0.4 / +0.2 with one_lag,
+    -0.1 / -0.2 with two_lag; ``docs/results/adaptive/README.md``), so the overstatement is kept as a
+    deliberate prior toward the CANN's smoothing. Fast motion or sparse frames make the lag dominate
+    E|D|^2 and push lam toward 1; jitter of the ANN around a slow target pulls it toward the CANN.
 
 Rule 2: estimate weight -> map weight.
     HTNN fuses maps, not coordinates. Near two peaks of curvature widths w_A, w_C (peak 1 each), the argmax
@@ -51,6 +59,20 @@ Rule 3: camera-motion compensation of the motion cue.
     the background alone decides) is removed before differencing: the previous frame
     is cropped at centre - shift, so static background cancels and only independently moving things (the
     target) light up M. Shifts with a weak correlation peak (``align_min_response``) are ignored.
+
+Rule 6: illumination-compensated motion cue.
+    The paper's M = |I_k - I_(k-1)| also lights up wherever the illumination changes: under a global
+    change of exposure or lighting, I_k = g I_(k-1) + b, every textured pixel differs by
+    |(g - 1) I_(k-1) + b|, and the drive nu_M M + nu_AM R M pulls the CANN toward bright clutter. The
+    previous crop is therefore matched to the current one photometrically before differencing, as rule 3
+    matches it geometrically: I'_(k-1) = mu_k + (sigma_k / sigma_(k-1)) (I_(k-1) - mu_(k-1)), with means
+    and standard deviations over the background (pixels inside the image in both crops, the target's box
+    left out, as its own motion is the signal). Under a gain/offset change this cancels exactly; with
+    constant lighting the moments agree and M is the paper's. Moments (not a regression of I_k on
+    I_(k-1)) because a regression shrinks the gain toward 0 wherever the background content changes, and
+    M would become the image's own contrast. The gain is kept in [1/4, 4]. Measured, it does not remove
+    the loss of the illumination group on the generated training split (the loss is not the motion
+    cue's), so it is off (``photometric=True`` turns it on).
 """
 
 from __future__ import annotations
@@ -71,7 +93,21 @@ __all__ = [
     "estimate_weight_from_map_weight",
     "optimal_estimate_weight",
     "scale_at",
+    "match_illumination",
+    "ann_fluctuation",
+    "FLUCTUATION_ESTIMATORS",
 ]
+
+
+FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
+
+
+def ann_fluctuation(m1: float, m2: float | None, estimator: str = "two_lag") -> float:
+    """s_A from the mean squares of the ANN track's second differences at lags 1 and 2 (rule 1):
+    ``(6 m1 - m2) / 30`` clipped at 0, or ``m1 / 6`` (``"one_lag"``, or while m2 is not yet known)."""
+    if estimator == "one_lag" or m2 is None:
+        return m1 / 6.0
+    return max(0.0, (6.0 * m1 - m2) / 30.0)
 
 
 @dataclass(frozen=True)
@@ -97,6 +133,13 @@ class AdaptiveParams:
             selected on the declared tuning subset of the generated training split (50 sequences; 2.0, the
             first design value, gave +1.0 / +1.2 Pr / SR over ANN^SiamFC there, 1.5 gave +1.6 / +1.3 and no
             frame-rate or camera group below ANN^SiamFC; ``docs/results/adaptive/README.md``).
+        fluctuation: estimator of the ANN's fluctuation s_A (rule 1): ``"one_lag"`` (m_1 / 6, the default)
+            or ``"two_lag"`` (separates it from the target's acceleration with lags 1 and 2; measured
+            worse on the generated training split, see the module docstring).
+        photometric: match the previous crop's brightness and contrast to the current one's before the
+            frame difference (rule 6). Off: on the 200 generated training sequences it left the
+            illumination group where it was (-1.0 / -0.8 Pr / SR against ANN^SiamFC, -0.9 / -1.0 without)
+            and lowered the overall difference from +0.4 / +0.2 to +0.1 / -0.1.
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).
@@ -115,6 +158,8 @@ class AdaptiveParams:
     redetect: bool = True
     jump_ratio: float = 1.5
     rescale: bool = False
+    fluctuation: str = "one_lag"
+    photometric: bool = False
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -123,6 +168,8 @@ class AdaptiveParams:
             raise ValueError(f"need 0 <= lam_min <= lam_max <= 1, got {self.lam_min}, {self.lam_max}")
         if self.warmup < 0 or self.align_max_side < 16 or self.d_floor <= 0:
             raise ValueError("warmup must be >= 0, align_max_side >= 16 and d_floor > 0")
+        if self.fluctuation not in FLUCTUATION_ESTIMATORS:
+            raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
     def with_(self, **changes: object) -> AdaptiveParams:
         return replace(self, **changes)
@@ -194,8 +241,9 @@ class AdaptiveLambda:
         self.mean_D2 = 0.0  # E|D|^2 (cells^2)
         self.mean_DdA = 0.0  # E[D . d_A]
         self.mean_dA2 = 0.0  # E|d_A|^2
-        self.mean_acc2 = 0.0  # E|second difference of the ANN track|^2 (cells^2)
-        self.track: list[np.ndarray] = []  # last three ANN positions (image pixels)
+        self.mean_acc2 = 0.0  # E|second difference of the ANN track|^2 (cells^2), lag 1
+        self.mean_acc2_lag2 = 0.0  # the same at lag 2
+        self.track: list[np.ndarray] = []  # last five ANN positions (image pixels)
         self.last: dict[str, float] = {}
 
     def _ema(self, old: float, new: float, samples: int) -> float:
@@ -213,10 +261,14 @@ class AdaptiveLambda:
         self.mean_D2 = self._ema(self.mean_D2, float(D @ D), self.frames)
         self.mean_DdA = self._ema(self.mean_DdA, float(D @ dA), self.frames)
         self.mean_dA2 = self._ema(self.mean_dA2, float(dA @ dA), self.frames)
-        self.track = [*self.track[-2:], np.asarray(ann_image_pos, float)]
-        if len(self.track) == 3:
-            acc = (self.track[2] - 2 * self.track[1] + self.track[0]) / max(cell_px, 1e-9)
+        self.track = [*self.track[-4:], np.asarray(ann_image_pos, float)]
+        x, cell = self.track, max(cell_px, 1e-9)
+        if len(x) >= 3:
+            acc = (x[-1] - 2 * x[-2] + x[-3]) / cell
             self.mean_acc2 = self._ema(self.mean_acc2, float(acc @ acc), self.frames - 2)
+        if len(x) == 5:
+            acc = (x[-1] - 2 * x[-3] + x[-5]) / cell
+            self.mean_acc2_lag2 = self._ema(self.mean_acc2_lag2, float(acc @ acc), self.frames - 4)
 
     def weight(self, S_A: np.ndarray, S_C: np.ndarray, w_ann_sq: float | None = None) -> float:
         """lambda for this frame's map fusion (call after :meth:`observe`); ``w_ann_sq`` is
@@ -226,7 +278,8 @@ class AdaptiveLambda:
             self.last = {"lam": self.lam_paper}
             return self.lam_paper
         alpha = min(1.0, max(0.0, self.mean_DdA / self.mean_dA2)) if self.mean_dA2 > 0 else 1.0
-        s_A = self.mean_acc2 / 6.0
+        m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
+        s_A = ann_fluctuation(self.mean_acc2, m2, p.fluctuation)
         q = alpha * s_A
         lam_est = optimal_estimate_weight(max(self.mean_D2, p.d_floor), q)
         wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
@@ -252,6 +305,39 @@ def accept_remote_peak(
     med = float(np.median(R))
     top, here = float(R[pos_ann]) - med, float(R[pos_fused]) - med
     return top > 0 and top > ratio * max(here, 0.0)
+
+
+# --- rule 6: illumination ----------------------------------------------------------------------------
+
+
+def match_illumination(
+    prev_crop: np.ndarray,
+    curr_crop: np.ndarray,
+    valid: np.ndarray | None = None,
+    exclude: tuple[int, int, int, int] | None = None,
+    max_gain: float = 4.0,
+) -> np.ndarray:
+    """The previous crop with the current crop's background mean and standard deviation (rule 6).
+
+    ``valid``: pixels inside the image in both crops (others keep their value); ``exclude``: the target's
+    box (r0, r1, c0, c1) in crop cells, left out of the moments unless too few pixels would remain."""
+    prev = prev_crop.astype(np.float32)
+    curr = curr_crop.astype(np.float32)
+    use = np.ones(prev.shape, bool) if valid is None else valid.astype(bool)
+    if exclude is not None:
+        r0, r1, c0, c1 = exclude
+        bg = use.copy()
+        bg[max(0, r0) : max(0, r1), max(0, c0) : max(0, c1)] = False
+        if bg.sum() >= 0.25 * use.sum():
+            use = bg
+    if use.sum() < 16:
+        return prev
+    p, c = prev[use], curr[use]
+    sp, sc = float(p.std()), float(c.std())
+    gain = sc / sp if sp > 1e-3 else 1.0
+    gain = float(min(max_gain, max(1.0 / max_gain, gain)))
+    out = float(c.mean()) + gain * (prev - float(p.mean()))
+    return out if valid is None else np.where(valid.astype(bool), out, prev)
 
 
 # --- rule 3: camera motion -----------------------------------------------------------------------------

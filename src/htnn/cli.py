@@ -18,6 +18,7 @@ SUBCOMMANDS = [
     "htnn.commands.bench",
     "htnn.commands.theory",
     "htnn.commands.eval",
+    "htnn.commands.compare",
     "htnn.commands.experiment",
     "htnn.commands.train",
     "htnn.commands.generate",

@@ -71,6 +71,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="dataset loader option (e.g. subset=val), repeatable",
     )
     p.add_argument("--stride", type=int, default=1, help="use every K-th frame (frame-rate subsampling)")
+    p.add_argument(
+        "--stride-offset",
+        type=int,
+        default=0,
+        help="first frame of the subsampling, 0..K-1 (its phase; `htnn compare --average` pools phases)",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--force", action="store_true", help="discard results of another configuration in OUT")
     p.add_argument(
@@ -116,7 +122,10 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         print(f"htnn eval: {exc}", file=sys.stderr)
         return 2
-    dataset = DatasetSpec(args.dataset, args.root, options, args.stride, args.loader)
+    if not 0 <= args.stride_offset < args.stride:
+        print(f"htnn eval: --stride-offset must be in [0, {args.stride})", file=sys.stderr)
+        return 2
+    dataset = DatasetSpec(args.dataset, args.root, options, args.stride, args.loader, args.stride_offset)
     try:
         summary = run_evaluation(
             dataset,

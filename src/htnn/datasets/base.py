@@ -94,13 +94,18 @@ class Sequence(SequenceABC):
         """The first frame's box (the tracker's initialisation)."""
         return self.boxes[0].copy()
 
-    def subsample(self, stride: int) -> Sequence:
-        """Every ``stride``-th frame (frame-rate subsampling of the paper's continuity analysis)."""
+    def subsample(self, stride: int, offset: int = 0) -> Sequence:
+        """Every ``stride``-th frame from frame ``offset`` (frame-rate subsampling of the paper's continuity
+        analysis; the ``stride`` offsets 0..stride-1 are the distinct phases of one subsampling)."""
         if stride < 1:
             raise ValueError(f"subsampling stride must be >= 1, got {stride}")
+        if not 0 <= offset < stride:
+            raise ValueError(f"subsampling offset must be in [0, {stride}) for stride {stride}, got {offset}")
         if stride == 1:
             return self
-        idx = np.arange(0, len(self), stride)
+        if offset >= len(self) - 1:
+            raise ValueError(f"{self.name}: {len(self)} frames leave nothing to track from offset {offset}")
+        idx = np.arange(offset, len(self), stride)
         return Sequence(
             name=self.name,
             frame_paths=[self.frame_paths[i] for i in idx],

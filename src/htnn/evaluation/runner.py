@@ -15,9 +15,10 @@ Layout of ``OUT`` (the got10k toolkit's ``ExperimentOTB`` result layout for the 
 Resuming: each finished sequence is written atomically (tmp file + ``os.replace``; times first, boxes last)
 by the worker that tracked it, so an interruption loses no finished sequence. A rerun skips sequences
 whose two files exist with one line per frame, provided the tracker directory's config hash matches
-(tracker, factory, parameters, weights sha256, dataset name and options, stride, seed; *not* the dataset
-root, so data may move). A mismatch raises :class:`ConfigMismatchError`; ``force=True`` discards that
-tracker's old results.
+(tracker, factory, parameters, for registry trackers every setting with its defaults resolved and the
+sha256 of parameter files, weights sha256, dataset name and options, stride, seed; *not* the dataset
+root, so data may move): a default changed in the code is a different configuration. A mismatch raises
+:class:`ConfigMismatchError`; ``force=True`` discards that tracker's old results.
 
 Work items carry only specs (names, parameters, paths); workers rebuild the dataset (cached per process)
 and the tracker themselves.
@@ -245,6 +246,8 @@ class DatasetSpec:
     options: dict[str, Any] = field(default_factory=dict)
     stride: int = 1
     loader: str | Callable[..., Any] | None = None
+    #: first frame of the subsampling (0 <= stride_offset < stride): the phase of a frame-rate reduction
+    stride_offset: int = 0
 
     def key(self) -> str:
         loader = (
@@ -274,7 +277,7 @@ class DatasetSpec:
             seq = ds[name]
         except (TypeError, IndexError):
             seq = ds[list(ds.names).index(name)]
-        return seq.subsample(self.stride) if self.stride != 1 else seq
+        return seq.subsample(self.stride, self.stride_offset) if self.stride != 1 else seq
 
     def names(self) -> list[str]:
         return list(self.load().names)
@@ -636,21 +639,51 @@ def _weights_info(trackers: list[TrackerSpec]) -> dict[str, dict[str, Any]]:
     return info
 
 
+def _resolved(spec: TrackerSpec) -> dict[str, Any] | None:
+    """The registry tracker's full settings, defaults resolved (None for custom factories), plus the
+    sha256 of every parameter naming a file (an HSTNN head, say), so neither a changed default nor a
+    retrained file reuses old results."""
+    if spec.factory is not None:
+        return None
+    from htnn.trackers.registry import resolved_parameters
+
+    resolved = resolved_parameters(spec.name, spec.params)
+    files = {
+        k: sha256_file(v)
+        for k, v in sorted(spec.params.items())
+        if isinstance(v, str | os.PathLike) and k != "weights" and Path(v).is_file()
+    }
+    if resolved is not None and files:
+        resolved = {**resolved, "file_sha256": files}
+    return resolved
+
+
 def _tracker_config(spec: TrackerSpec, dataset: DatasetSpec, seed: int, weights_sha: str | None) -> dict:
+    """What keys a tracker's results. For registry trackers the resolved settings stand for the
+    parameters (kept as ``params_given``, not hashed): spelling out a default is the same run."""
+    tracker = spec.describe()
+    resolved = _resolved(spec)
+    given = None
+    if resolved is not None:
+        given = tracker.pop("params")
     return {
-        "tracker": spec.describe(),
+        "tracker": tracker,
+        "resolved": resolved,
+        **({"params_given": given} if given is not None else {}),
         "weights_sha256": weights_sha,
         "dataset": {
             "name": dataset.name,
             "options": dict(sorted(dataset.options.items())),
             "stride": dataset.stride,
+            **({"stride_offset": dataset.stride_offset} if dataset.stride_offset else {}),
         },
         "seed": seed,
     }
 
 
 def _config_hash(cfg: dict) -> str:
-    return hashlib.sha256(json.dumps(cfg, sort_keys=True, default=_json_default).encode()).hexdigest()[:16]
+    keyed = {k: v for k, v in cfg.items() if k != "params_given"}
+    return hashlib.sha256(json.dumps(keyed, sort_keys=True, default=_json_default).encode()).hexdigest()[:16]
 
 
 def _prepare_tracker_dir(tdir: Path, cfg: dict, digest: str, force: bool, out: Path) -> None:
@@ -763,6 +796,7 @@ def run_evaluation(
         "dataset_options": dataset.options,
         "loader": None if dataset.loader is None else json.loads(dataset.key())[3],
         "stride": dataset.stride,
+        "stride_offset": dataset.stride_offset,
         "seed": seed,
         "sequences": selected,
         "skip_first": skip_first,

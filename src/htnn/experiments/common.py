@@ -1,11 +1,12 @@
 """Shared machinery of the paper's Results experiments: context, result cache, tables, figures.
 
 The result cache (``CACHE/<hash>/``) holds one tracker directory per *configuration hash* of the runner
-(:func:`htnn.evaluation.runner._config_hash`: tracker name, factory, parameters, weights sha256, dataset
-name/options/stride, seed), in the runner's layout (``<seq>.txt``, ``times/<seq>_time.txt``,
-``config.json``). Every experiment asks the cache for (tracker spec, dataset spec, sequences); only missing
-sequences are tracked, in one parallel batch. Result directories of ``htnn eval`` runs
-(``OUT/results/<tracker>/``) whose ``config.json`` hash matches are imported (copied) instead of re-tracked.
+(:func:`htnn.evaluation.runner._config_hash`: tracker name, factory, the registry tracker's settings with
+every default resolved, weights sha256, dataset name/options/stride, seed), in the runner's layout
+(``<seq>.txt``, ``times/<seq>_time.txt``, ``config.json``). Every experiment asks the cache for (tracker
+spec, dataset spec, sequences); only missing sequences are tracked, in one parallel batch. Result
+directories of ``htnn eval`` runs (``OUT/results/<tracker>/``) whose ``config.json`` hash matches are
+imported (copied) instead of re-tracked.
 Parameters equal to the tracker's defaults are dropped before hashing, so a sensitivity point at the
 default value *is* the default run.
 """

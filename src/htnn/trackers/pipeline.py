@@ -29,6 +29,7 @@ from htnn.adaptive import (
     AdaptiveParams,
     accept_remote_peak,
     global_shift,
+    match_illumination,
     peak_width_sq,
     scale_at,
 )
@@ -180,12 +181,11 @@ class HybridTracker(Tracker):
                     shift, _ = global_shift(self.prev_gray, gray, cfg.adaptive, exclude=(*centre, h, w))
                     camera = (float(shift[0]), float(shift[1]))
                     prev_centre = (centre[0] - shift[0], centre[1] - shift[1])
-                M = motion_cue(
-                    motion_crop(self.prev_gray, prev_centre, side, n),
-                    motion_crop(gray, centre, side, n),
-                    cfg.fusion,
-                    n,
-                )
+                prev_crop = motion_crop(self.prev_gray, prev_centre, side, n)
+                curr_crop = motion_crop(gray, centre, side, n)
+                if cfg.adaptive is not None and cfg.adaptive.photometric:
+                    prev_crop = self._match_illumination(prev_crop, curr_crop, prev_centre, centre, side)
+                M = motion_cue(prev_crop, curr_crop, cfg.fusion, n)
                 self.prev_gray = gray
             if cfg.drive == "fused":
                 I_ext = representation_fusion(ann.R, M, cfg.fusion)
@@ -254,6 +254,28 @@ class HybridTracker(Tracker):
                 )
             )
         return box
+
+    def _match_illumination(
+        self,
+        prev_crop: np.ndarray,
+        curr_crop: np.ndarray,
+        prev_centre: tuple[float, float],
+        centre: tuple[float, float],
+        side: float,
+    ) -> np.ndarray:
+        """Rule 6 on this frame's crops: background moments, target box left out, image pixels only."""
+        n = self.branch.n
+        shape = self.prev_gray.shape[:2]
+        if getattr(self, "_ones", None) is None or self._ones.shape != shape:
+            self._ones = np.ones(shape, np.float32)
+        ones = self._ones
+        valid = (motion_crop(ones, prev_centre, side, n) > 0.999) & (
+            motion_crop(ones, centre, side, n) > 0.999
+        )
+        h, w = np.asarray(self.branch.target_sz, float) * n / side
+        c = (n - 1) / 2.0
+        box = (int(c - h / 2), int(np.ceil(c + h / 2)) + 1, int(c - w / 2), int(np.ceil(c + w / 2)) + 1)
+        return match_illumination(prev_crop, curr_crop, valid, box)
 
 
 def _as_rgb(image: np.ndarray) -> np.ndarray:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -30,6 +30,7 @@ __all__ = [
     "resolve_weights",
     "WeightsError",
     "ADAPTIVE_VARIANTS",
+    "resolved_parameters",
 ]
 
 #: The HTNN family: name -> (CANN drive, decoded map), SPEC section 8.
@@ -106,6 +107,36 @@ def make_config(variant: str, **params: Any) -> HybridConfig:
     if variant in ADAPTIVE_VARIANTS:
         top["adaptive"] = AdaptiveParams(**groups["adaptive"])
     return HybridConfig(siamfc=siamfc, cann=cann, fusion=FusionParams(**groups["fusion"]), **top)
+
+
+#: Keyword arguments of the hybrid factories that are not :class:`HybridConfig` fields.
+_HYBRID_FACTORY_KEYWORDS = ("out_bias", "out_scale")
+
+
+def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] | None:
+    """Every setting the registry tracker ``name`` runs with under ``params``, defaults resolved.
+
+    The result cache hashes this (:mod:`htnn.evaluation.runner`), so results tracked under an older
+    default are never reused after the default changes in the code, and ``{"tau_c": 0.71}`` (the default
+    given explicitly) hits the same results as ``{}``. ``record`` is left out (it changes no box). None
+    for a name outside the registry's families or parameters its factory would reject (the build then
+    raises with the factory's own message).
+    """
+    rest = {k: v for k, v in params.items() if k != "record"}
+    try:
+        if name in VARIANTS:
+            extra = {k: rest.pop(k) for k in _HYBRID_FACTORY_KEYWORDS if k in rest}
+            return {"config": make_config(name, **rest).to_dict(), **extra}
+        if name in ("flynet", "hstnn"):
+            siamfc_names = _fields(SiamFCParams)
+            siamfc = SiamFCParams(**{k: v for k, v in rest.items() if k in siamfc_names})
+            other = {k: v for k, v in rest.items() if k not in siamfc_names}
+            if name == "flynet":
+                other.setdefault("response", "sigmoid")
+            return {"siamfc": dataclasses.asdict(siamfc), **other}
+    except (KeyError, TypeError, ValueError):
+        return None
+    return None
 
 
 def resolve_weights(weights: str | os.PathLike | None) -> Path:

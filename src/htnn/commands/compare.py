@@ -1,0 +1,76 @@
+"""``htnn compare``: one tracker against a baseline over the same sequences, by group, with intervals."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from pathlib import Path
+
+
+def _run(args: argparse.Namespace) -> int:
+    from htnn.evaluation.compare import METRICS, compare, format_table, load_groups, load_per_sequence
+    from htnn.evaluation.runner import parse_assignments
+
+    results = load_per_sequence(args.runs, average=args.average)
+    tags = None
+    if args.dataset:
+        if not args.root:
+            raise ValueError("--dataset needs --root (the benchmark folder) for the sequences' tags")
+        from htnn.datasets.registry import load_dataset
+
+        ds = load_dataset(args.dataset, args.root, **parse_assignments(args.dataset_opts))
+        tags = {name: ds[name].attributes for name in ds.names}
+    columns = [c for c in args.by.split(",") if c] if args.by else None
+    groups = load_groups(args.attributes, columns, tags)
+    rows = compare(results, args.tracker, args.baseline, groups, args.confidence, args.resamples, args.seed)
+    print(format_table(rows, args.tracker, args.baseline))
+    if args.csv:
+        with open(args.csv, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"])
+            for r in rows:
+                for m in METRICS:
+                    d = r.get(m)
+                    if d is not None:
+                        w.writerow([r["group"], m, d.n, d.baseline, d.tracker, d.mean, d.low, d.high])
+    if args.json:
+        data = {
+            "tracker": args.tracker,
+            "baseline": args.baseline,
+            "confidence": args.confidence,
+            "runs": [str(Path(p)) for p in args.runs],
+            "groups": [{"group": r["group"], **{m: r[m].__dict__ for m in METRICS if m in r}} for r in rows],
+        }
+        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+    return 0
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "compare",
+        help="paired comparison of two trackers (mean difference and bootstrap interval, by group)",
+        description="Per-sequence differences tracker - baseline (precision, success rate) from `htnn eval` "
+        "output folders, averaged over all sequences and over each group, with a percentile bootstrap "
+        "interval over sequences. Groups: the columns of an attributes CSV (the generated benchmark's "
+        "<root>/<split>/attributes.csv) and/or the benchmark's own tags (--dataset/--root).",
+    )
+    p.add_argument("runs", nargs="+", help="`htnn eval --out` folders (or per_sequence.csv files)")
+    p.add_argument(
+        "--average",
+        action="store_true",
+        help="average a sequence's values over the runs that hold it (e.g. the phases of one stride)",
+    )
+    p.add_argument("--tracker", required=True, help="the tracker compared")
+    p.add_argument("--baseline", required=True, help="the reference tracker")
+    p.add_argument("--attributes", default=None, help="CSV with a 'name' column and attribute columns")
+    p.add_argument("--by", default=None, help="attribute columns to group by (comma-separated; default all)")
+    p.add_argument("--dataset", default=None, help="also group by this benchmark's sequence tags")
+    p.add_argument("--root", default=None, help="the benchmark folder for --dataset")
+    p.add_argument("--dataset-opt", dest="dataset_opts", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--confidence", type=float, default=0.9, help="interval level (default 0.9)")
+    p.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples (default 9999)")
+    p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--csv", default=None, help="write the rows as CSV")
+    p.add_argument("--json", default=None, help="write the rows as JSON")
+    p.set_defaults(func=_run)

@@ -1,0 +1,210 @@
+"""Paired comparison of two trackers over the same sequences, by group, with bootstrap intervals.
+
+A mean over sequences moves by points when one sequence swings (SPEC section 10), so a difference between
+two trackers is reported with its uncertainty: the per-sequence differences d_s = m_s(tracker) -
+m_s(baseline) (same sequences, same frames) are resampled over sequences (scipy's bootstrap, percentile
+interval; pairing removes the between-sequence variance that both trackers share). Groups are the
+attribute values of a CSV with a ``name`` column (the generated benchmark's ``attributes.csv``: ``fps``,
+``camera_motion``, ...) and/or the benchmark's own tags (OTB's ``OCC``, GOT-10k's ``motion_class=...``).
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = [
+    "METRICS",
+    "PairedDifference",
+    "paired_difference",
+    "load_per_sequence",
+    "load_groups",
+    "compare",
+    "format_table",
+]
+
+#: Metrics compared (columns of the runner's ``per_sequence.csv``).
+METRICS = ("precision", "success_rate")
+
+
+@dataclass(frozen=True)
+class PairedDifference:
+    """Mean of tracker - baseline over ``n`` sequences, with a ``confidence`` bootstrap interval."""
+
+    n: int
+    baseline: float
+    tracker: float
+    mean: float
+    low: float
+    high: float
+    confidence: float
+
+
+def paired_difference(
+    tracker: Sequence[float],
+    baseline: Sequence[float],
+    confidence: float = 0.9,
+    resamples: int = 9999,
+    seed: int = 0,
+) -> PairedDifference:
+    """Mean per-sequence difference with a percentile bootstrap interval over sequences.
+
+    With one sequence, or every difference equal, the interval is the point (nothing to resample)."""
+    a = np.asarray(tracker, dtype=np.float64)
+    b = np.asarray(baseline, dtype=np.float64)
+    if a.shape != b.shape or a.ndim != 1:
+        raise ValueError(f"need two equal-length 1-D sequences of values, got {a.shape} and {b.shape}")
+    if a.size == 0:
+        raise ValueError("no sequences to compare")
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("per-sequence values must be finite (drop sequences without a metric first)")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    d = a - b
+    mean = float(d.mean())
+    if d.size < 2 or np.ptp(d) == 0.0:
+        low = high = mean
+    else:
+        from scipy.stats import bootstrap
+
+        res = bootstrap(
+            (d,),
+            np.mean,
+            confidence_level=confidence,
+            n_resamples=resamples,
+            method="percentile",
+            random_state=np.random.default_rng(seed),
+        )
+        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return PairedDifference(d.size, float(b.mean()), float(a.mean()), mean, low, high, confidence)
+
+
+def load_per_sequence(
+    paths: Iterable[str | Path], average: bool = False
+) -> dict[str, dict[str, dict[str, float]]]:
+    """``{tracker: {sequence: {metric: value}}}`` from runner output folders or ``per_sequence.csv``
+    files. A (tracker, sequence) pair found in several files keeps the first file's value, or with
+    ``average`` the mean over the files (e.g. the phases ``--stride-offset 0..K-1`` of one subsampling:
+    one less noisy value per sequence, still one sample per sequence for the interval)."""
+    values: dict[str, dict[str, list[dict[str, float]]]] = {}
+    for p in paths:
+        p = Path(p)
+        f = p / "per_sequence.csv" if p.is_dir() else p
+        if not f.is_file():
+            raise FileNotFoundError(f"no per_sequence.csv at {f} (want an `htnn eval --out` folder)")
+        with open(f, newline="") as fh:
+            reader = csv.DictReader(fh)
+            missing = {"tracker", "sequence", *METRICS} - set(reader.fieldnames or ())
+            if missing:
+                raise ValueError(f"{f}: missing column(s) {', '.join(sorted(missing))}")
+            for row in reader:
+                runs = values.setdefault(row["tracker"], {}).setdefault(row["sequence"], [])
+                if average or not runs:
+                    runs.append({m: _number(row[m]) for m in METRICS})
+    return {
+        t: {q: {m: float(np.mean([r[m] for r in runs])) for m in METRICS} for q, runs in seqs.items()}
+        for t, seqs in values.items()
+    }
+
+
+def _number(text: str) -> float:
+    return float(text) if text not in ("", "nan", "None") else float("nan")
+
+
+def load_groups(
+    attributes_csv: str | Path | None = None,
+    columns: Sequence[str] | None = None,
+    tags: Mapping[str, Iterable[str]] | None = None,
+) -> dict[str, set[str]]:
+    """Group name -> sequence names: ``COLUMN=VALUE`` for each value of each chosen column of an
+    attributes CSV (``name`` column required; all columns but ``name``/``n_frames`` when ``columns`` is
+    None), plus one group per benchmark tag in ``tags`` (sequence -> its tags)."""
+    groups: dict[str, set[str]] = {}
+    if attributes_csv is not None:
+        with open(attributes_csv, newline="") as fh:
+            reader = csv.DictReader(fh)
+            fields = reader.fieldnames or []
+            if "name" not in fields:
+                raise ValueError(f"{attributes_csv}: needs a 'name' column, has {', '.join(fields)}")
+            chosen = list(columns) if columns else [c for c in fields if c not in ("name", "n_frames")]
+            unknown = [c for c in chosen if c not in fields]
+            if unknown:
+                have = ", ".join(fields)
+                raise ValueError(f"{attributes_csv}: no column(s) {', '.join(unknown)}; has {have}")
+            for row in reader:
+                for c in chosen:
+                    groups.setdefault(f"{c}={row[c]}", set()).add(row["name"])
+    for seq, seq_tags in (tags or {}).items():
+        for t in seq_tags:
+            groups.setdefault(t, set()).add(seq)
+    return groups
+
+
+def compare(
+    results: Mapping[str, Mapping[str, Mapping[str, float]]],
+    tracker: str,
+    baseline: str,
+    groups: Mapping[str, set[str]] | None = None,
+    confidence: float = 0.9,
+    resamples: int = 9999,
+    seed: int = 0,
+) -> list[dict[str, object]]:
+    """One row per group (``all`` first): n and, per metric, the :class:`PairedDifference` over the
+    sequences both trackers have a finite value for."""
+    for name in (tracker, baseline):
+        if name not in results:
+            raise KeyError(f"no results of tracker {name!r}; found {', '.join(sorted(results))}")
+    common = sorted(set(results[tracker]) & set(results[baseline]))
+    if not common:
+        raise ValueError(f"{tracker} and {baseline} share no sequence")
+    rows = []
+    ordered = sorted((groups or {}).items(), key=lambda kv: _natural(kv[0]))
+    for gname, members in {"all": set(common), **dict(ordered)}.items():
+        seqs = [s for s in common if s in members]
+        if not seqs:
+            continue
+        row: dict[str, object] = {"group": gname}
+        for m in METRICS:
+            pairs = [(results[tracker][s][m], results[baseline][s][m]) for s in seqs]
+            pairs = [(a, b) for a, b in pairs if np.isfinite(a) and np.isfinite(b)]
+            if pairs:
+                a, b = zip(*pairs, strict=True)
+                row[m] = paired_difference(a, b, confidence, resamples, seed)
+        rows.append(row)
+    return rows
+
+
+def _natural(group: str) -> tuple:
+    """``fps=10`` before ``fps=120``: numeric values compare as numbers."""
+    key, _, value = group.partition("=")
+    try:
+        return (key, 0, float(value), "")
+    except ValueError:
+        return (key, 1, 0.0, value)
+
+
+def format_table(rows: list[dict[str, object]], tracker: str, baseline: str) -> str:
+    """Markdown: per group, n, both means and the difference with its interval, in points (x 100)."""
+    conf = next((r[m].confidence for r in rows for m in METRICS if m in r), 0.9)  # type: ignore[union-attr]
+    head = (
+        f"| group | n | {baseline} Pr / SR | {tracker} Pr / SR | Pr difference [{conf:.0%} CI] | "
+        f"SR difference [{conf:.0%} CI] |"
+    )
+    lines = [head, "|---|---|---|---|---|---|"]
+    for r in rows:
+        pr, sr = r.get("precision"), r.get("success_rate")
+        if not isinstance(pr, PairedDifference) or not isinstance(sr, PairedDifference):
+            continue
+        lines.append(
+            f"| {r['group']} | {pr.n} | {100 * pr.baseline:.1f} / {100 * sr.baseline:.1f} | "
+            f"{100 * pr.tracker:.1f} / {100 * sr.tracker:.1f} | {_fmt(pr)} | {_fmt(sr)} |"
+        )
+    return "\n".join(lines)
+
+
+def _fmt(d: PairedDifference) -> str:
+    return f"{100 * d.mean:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]"

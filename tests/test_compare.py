@@ -1,0 +1,109 @@
+"""Paired tracker comparison: the bootstrap interval against the normal-theory interval, groups, CLI."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from htnn.cli import main
+from htnn.evaluation.compare import compare, load_groups, load_per_sequence, paired_difference
+
+from conftest import DATA, needs_data
+
+
+def test_paired_interval_matches_normal_theory_for_a_large_sample() -> None:
+    rng = np.random.default_rng(1)
+    base = rng.uniform(0.3, 0.9, 400)  # large between-sequence spread, shared by both trackers
+    d = rng.normal(0.02, 0.05, 400)
+    r = paired_difference(base + d, base, confidence=0.9, resamples=4000, seed=0)
+    half = 1.6449 * d.std(ddof=1) / np.sqrt(d.size)
+    assert r.mean == pytest.approx(d.mean())
+    assert r.low == pytest.approx(d.mean() - half, abs=0.2 * half)
+    assert r.high == pytest.approx(d.mean() + half, abs=0.2 * half)
+    # pairing: the shared spread (std 0.17) does not widen the interval
+    assert r.high - r.low < 3 * half
+
+
+def test_degenerate_and_bad_inputs() -> None:
+    r = paired_difference([0.5, 0.7], [0.4, 0.6])
+    assert (r.mean, r.low, r.high) == pytest.approx((0.1, 0.1, 0.1))
+    assert paired_difference([1.0], [0.0]).low == 1.0
+    with pytest.raises(ValueError, match="equal-length"):
+        paired_difference([1.0, 2.0], [1.0])
+    with pytest.raises(ValueError, match="finite"):
+        paired_difference([np.nan], [1.0])
+    with pytest.raises(ValueError, match="no sequences"):
+        paired_difference([], [])
+
+
+def _write_run(path, rows) -> None:
+    path.mkdir(parents=True, exist_ok=True)
+    with open(path / "per_sequence.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["tracker", "sequence", "frames", "precision", "success_rate", "auc", "vne", "vse", "fps"])
+        for tracker, seq, pr, sr in rows:
+            w.writerow([tracker, seq, 10, pr, sr, 0.5, 1.0, 0.0, 30.0])
+
+
+def test_groups_and_cli(tmp_path, capsys) -> None:
+    # baseline and tracker in different run folders (as when a variant is rerun alone)
+    base = [("siamfc", "s1", 0.5, 0.4), ("siamfc", "s2", 0.8, 0.7), ("siamfc", "s3", 0.2, 0.1)]
+    _write_run(tmp_path / "a", base)
+    _write_run(tmp_path / "b", [("new", "s1", 0.6, 0.4), ("new", "s2", 0.8, 0.5), ("new", "s3", 0.2, 0.1)])
+    attrs = tmp_path / "attributes.csv"
+    attrs.write_text("name,fps,camera_motion\ns1,30,1\ns2,120,0\ns3,30,0\n")
+    results = load_per_sequence([tmp_path / "a", tmp_path / "b"])
+    groups = load_groups(attrs, ["fps"])
+    assert groups == {"fps=30": {"s1", "s3"}, "fps=120": {"s2"}}
+    rows = compare(results, "new", "siamfc", groups, resamples=999)
+    assert [r["group"] for r in rows] == ["all", "fps=30", "fps=120"]  # numeric order of values
+    by = {r["group"]: r for r in rows}
+    assert by["all"]["precision"].mean == pytest.approx(0.1 / 3)
+    assert by["fps=30"]["precision"].mean == pytest.approx(0.05)
+    assert by["fps=120"]["success_rate"].mean == pytest.approx(-0.2)
+    with pytest.raises(KeyError, match="no results of tracker 'other'"):
+        compare(results, "other", "siamfc")
+    with pytest.raises(ValueError, match="no column"):
+        load_groups(attrs, ["nope"])
+    out_json = tmp_path / "cmp.json"
+    code = main(
+        ["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--tracker", "new", "--baseline", "siamfc",
+         "--attributes", str(attrs), "--json", str(out_json), "--csv", str(tmp_path / "cmp.csv")]
+    )  # fmt: skip
+    assert code == 0
+    text = capsys.readouterr().out
+    assert "| camera_motion=1 | 1 |" in text and "+10.0 [+10.0, +10.0]" in text
+    data = json.loads(out_json.read_text())
+    assert data["groups"][0]["group"] == "all" and data["groups"][0]["precision"]["n"] == 3
+    assert main(["compare", str(tmp_path / "missing"), "--tracker", "new", "--baseline", "siamfc"]) == 2
+
+
+def test_average_pools_runs_of_the_same_sequences(tmp_path) -> None:
+    """--average: one value per sequence, the mean over runs (phases of one stride); default: the first."""
+    _write_run(tmp_path / "p0", [("a", "s1", 0.2, 0.1), ("b", "s1", 0.5, 0.5)])
+    _write_run(tmp_path / "p1", [("a", "s1", 0.6, 0.3), ("b", "s1", 0.5, 0.5)])
+    first = load_per_sequence([tmp_path / "p0", tmp_path / "p1"])
+    mean = load_per_sequence([tmp_path / "p0", tmp_path / "p1"], average=True)
+    assert first["a"]["s1"]["precision"] == pytest.approx(0.2)
+    assert mean["a"]["s1"] == pytest.approx({"precision": 0.4, "success_rate": 0.2})
+    assert compare(mean, "a", "b")[0]["precision"].mean == pytest.approx(-0.1)
+
+
+@needs_data
+def test_groups_from_the_benchmarks_own_tags(tmp_path, capsys) -> None:
+    """--dataset/--root: the OTB attribute tags of the real development sequences become groups."""
+    from htnn.datasets.registry import load_dataset
+
+    ds = load_dataset("dev", DATA)
+    names = ds.names[:4]
+    rows = [(t, n, 0.5 + 0.1 * (t == "new"), 0.5) for n in names for t in ("siamfc", "new")]
+    _write_run(tmp_path / "r", rows)
+    assert main(["compare", str(tmp_path / "r"), "--tracker", "new", "--baseline", "siamfc",
+                 "--dataset", "dev", "--root", str(DATA)]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    tags = sorted({t for n in names for t in ds[n].attributes})
+    assert tags and all(f"| {t} |" in text for t in tags)
+    assert f"| all | {len(names)} |" in text and "+10.0 [+10.0, +10.0]" in text
