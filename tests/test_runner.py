@@ -365,3 +365,20 @@ def test_real_otb_loader_with_a_fake_tracker(tmp_path):
     c = s["trackers"]["constant"]
     assert c["sequences"] == 1 and c["frames"] == 20 and 0 <= c["success_rate"] <= 1
     assert len(_lines(tmp_path / "results" / "constant" / "Dudek.txt")) == 20
+
+
+def test_resolved_parameters_of_each_registry_family():
+    """Aliases and defaults resolve to one configuration; baselines resolve their SiamFC settings; names or
+    parameters a factory would reject give None (the build then raises with the factory's message)."""
+    from htnn.trackers.registry import resolved_parameters
+
+    assert resolved_parameters("htnn", {"L": 8}) == resolved_parameters("htnn", {"steps": 8, "record": True})
+    assert resolved_parameters("htnn", {"L": 9}) != resolved_parameters("htnn", {})
+    adaptive = resolved_parameters("htnn_adaptive", {})["config"]["adaptive"]
+    assert adaptive["jump_ratio"] == 1.5 and adaptive["photometric"] is False
+    assert resolved_parameters("htnn", {})["config"]["adaptive"] is None
+    assert resolved_parameters("siamfc", {"out_bias": -2.0})["out_bias"] == -2.0
+    flynet = resolved_parameters("flynet", {"scale_step": 1.05})
+    assert flynet["response"] == "sigmoid" and flynet["siamfc"]["scale_step"] == 1.05
+    assert resolved_parameters("htnn", {"no_such": 1}) is None
+    assert resolved_parameters("my_tracker", {}) is None
