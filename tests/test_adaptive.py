@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -12,6 +13,7 @@ from htnn.adaptive import (
     accept_remote_peak,
     ann_fluctuation,
     estimate_weight_from_map_weight,
+    global_affine,
     global_shift,
     map_weight_from_estimate_weight,
     match_illumination,
@@ -260,3 +262,42 @@ def test_illumination_matched_motion_cue_ignores_a_lighting_change() -> None:
     assert np.array_equal(out[:, :10], prev[:, :10].astype(np.float32))
     flat = np.full((n, n), 50, np.uint8)
     assert np.allclose(match_illumination(flat, flat + 20), 70.0)
+
+
+def test_affine_alignment_cancels_a_zooming_camera() -> None:
+    """Rule 3, affine model: the camera zooms in by 5 % and pans between two frames while the target
+    moves. The translation leaves the zoom's background motion in M; the ECC affine map recovers the zoom
+    (scale 1 / 1.05 from the current frame back to the previous one) and M's background goes dark."""
+    world = _textured((400, 520), 4)
+    size, z, pan = (240, 320), 1.05, (3.0, -4.0)
+    frames = []
+    for t, (ty, tx) in enumerate(((110, 150), (110, 160))):
+        zoom = z if t else 1.0
+        cy, cx = 200 + (pan[0] if t else 0.0), 260 + (pan[1] if t else 0.0)
+        # frame pixel (x, y) shows world point centre + (p - frame centre) / zoom
+        A = np.array([[1 / zoom, 0, cx - 159.5 / zoom], [0, 1 / zoom, cy - 119.5 / zoom]])
+        f = cv2.warpAffine(
+            world.astype(np.float32), A, size[::-1], flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        )
+        f[ty : ty + 20, tx : tx + 20] = 255.0
+        frames.append(np.clip(f, 0, 255).astype(np.uint8))
+    exclude = (120.0, 165.0, 60.0, 70.0)
+    warp, refined = global_affine(frames[0], frames[1], exclude=exclude)
+    assert refined
+    assert np.sqrt(abs(np.linalg.det(warp[:, :2]))) == pytest.approx(1 / z, abs=0.005)
+    centre, side, n, fp = (120.0, 165.0), 200.0, 85, FusionParams()
+    cur = motion_crop(frames[1], centre, side, n)
+    shift, _ = global_shift(frames[0], frames[1], exclude=exclude)
+    translated = motion_cue(
+        motion_crop(frames[0], (centre[0] - shift[0], centre[1] - shift[1]), side, n), cur, fp, n
+    )
+    affine = motion_cue(motion_crop(frames[0], centre, side, n, warp), cur, fp, n)
+    border = np.ones((n, n), bool)
+    border[25:60, 25:60] = False
+    assert affine[border].mean() < 0.3 * translated[border].mean()
+    assert affine.max() > 5 * affine[border].mean()
+    # without camera motion the affine map is the identity
+    still, refined = global_affine(frames[0], frames[0], exclude=exclude)
+    assert refined and np.allclose(still, [[1, 0, 0], [0, 1, 0]], atol=1e-3)
+    with pytest.raises(ValueError, match="align_model"):
+        AdaptiveParams(align_model="homography")

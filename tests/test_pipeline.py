@@ -217,3 +217,17 @@ def test_tracks_a_real_sequence(original_weights: Path, name: str) -> None:
     boxes, _ = build_tracker(name, weights=original_weights).track(frames, seq.boxes[0])
     m = evaluate_sequence(boxes, seq.boxes[:60])
     assert m.precision >= 0.95 and m.success_rate >= 0.9, m
+
+
+def test_adaptive_options_run_together(tmp_path: Path) -> None:
+    """The off-by-default rules (affine camera, photometric matching, scale at the fused cell, two-lag
+    fluctuation) run together inside the tracker; on a static background the camera estimate is ~0."""
+    images, boxes = _moving_square(5)
+    tracker = build_tracker(
+        "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
+        align_model="affine", photometric=True, rescale=True, fluctuation="two_lag",
+    )  # fmt: skip
+    out, _ = tracker.track(images, boxes[0])
+    assert np.isfinite(out).all()
+    shifts = np.array([d.camera_shift for d in tracker.diagnostics])
+    assert np.abs(shifts).max() < 0.5

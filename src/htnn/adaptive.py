@@ -59,6 +59,13 @@ Rule 3: camera-motion compensation of the motion cue.
     the background alone decides) is removed before differencing: the previous frame
     is cropped at centre - shift, so static background cancels and only independently moving things (the
     target) light up M. Shifts with a weak correlation peak (``align_min_response``) are ignored.
+    A camera also zooms: a zoom change of z per frame moves a background pixel at distance r from the crop
+    centre by z r, which the translation leaves in M, most at the crop's border and at low frame rates.
+    ``align_model="affine"`` refines the shift to the affine map W with prev(W p) ~ cur(p) by maximising
+    the enhanced correlation coefficient (OpenCV's ECC, target masked as above, started from the shift),
+    and crops the previous frame through W; a map that fails to converge or leaves [0.8, 1.25] in scale
+    falls back to the shift. Measured worse on the generated training split (camera-motion group and
+    overall), so the translation stays the default.
 
 Rule 6: illumination-compensated motion cue.
     The paper's M = |I_k - I_(k-1)| also lights up wherever the illumination changes: under a global
@@ -87,6 +94,7 @@ __all__ = [
     "AdaptiveParams",
     "AdaptiveLambda",
     "global_shift",
+    "global_affine",
     "accept_remote_peak",
     "peak_width_sq",
     "map_weight_from_estimate_weight",
@@ -100,6 +108,7 @@ __all__ = [
 
 
 FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
+ALIGN_MODELS = ("translation", "affine")
 
 
 def ann_fluctuation(m1: float, m2: float | None, estimator: str = "two_lag") -> float:
@@ -136,6 +145,10 @@ class AdaptiveParams:
         fluctuation: estimator of the ANN's fluctuation s_A (rule 1): ``"one_lag"`` (m_1 / 6, the default)
             or ``"two_lag"`` (separates it from the target's acceleration with lags 1 and 2; measured
             worse on the generated training split, see the module docstring).
+        align_model: the camera model of rule 3: ``"translation"`` (phase correlation) or ``"affine"``
+            (phase correlation refined by OpenCV's ECC to an affine map, so a zooming camera cancels too).
+            Translation by default: on the 200 generated training sequences the affine model lowered the
+            camera-motion group from +0.6 / +0.3 to -0.2 / -0.3 Pr / SR against ANN^SiamFC.
         photometric: match the previous crop's brightness and contrast to the current one's before the
             frame difference (rule 6). Off: on the 200 generated training sequences it left the
             illumination group where it was (-1.0 / -0.8 Pr / SR against ANN^SiamFC, -0.9 / -1.0 without)
@@ -160,6 +173,7 @@ class AdaptiveParams:
     rescale: bool = False
     fluctuation: str = "one_lag"
     photometric: bool = False
+    align_model: str = "translation"
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -168,6 +182,8 @@ class AdaptiveParams:
             raise ValueError(f"need 0 <= lam_min <= lam_max <= 1, got {self.lam_min}, {self.lam_max}")
         if self.warmup < 0 or self.align_max_side < 16 or self.d_floor <= 0:
             raise ValueError("warmup must be >= 0, align_max_side >= 16 and d_floor > 0")
+        if self.align_model not in ALIGN_MODELS:
+            raise ValueError(f"align_model must be one of {ALIGN_MODELS}, got {self.align_model!r}")
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
             raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
@@ -305,6 +321,39 @@ def accept_remote_peak(
     med = float(np.median(R))
     top, here = float(R[pos_ann]) - med, float(R[pos_fused]) - med
     return top > 0 and top > ratio * max(here, 0.0)
+
+
+def global_affine(
+    prev_gray: np.ndarray,
+    gray: np.ndarray,
+    params: AdaptiveParams | None = None,
+    exclude: tuple[float, float, float, float] | None = None,
+) -> tuple[np.ndarray, bool]:
+    """2 x 3 affine W (x, y image pixels) with ``prev_gray(W p) ~ gray(p)`` (rule 3, affine model), and
+    whether the ECC refinement was kept (False: W is the translation of :func:`global_shift`)."""
+    p = params or AdaptiveParams()
+    shift, _ = global_shift(prev_gray, gray, p, exclude)
+    W = np.array([[1.0, 0.0, -shift[1]], [0.0, 1.0, -shift[0]]])
+    a, f = _small(prev_gray, p.align_max_side)
+    b, _ = _small(gray, p.align_max_side)
+    mask = np.ones(a.shape, np.uint8)
+    if exclude is not None:
+        cy, cx, h, w = (v / f for v in exclude)
+        mask[
+            int(max(0, cy - h / 2)) : int(max(0, cy + h / 2 + 1)),
+            int(max(0, cx - w / 2)) : int(max(0, cx + w / 2 + 1)),
+        ] = 0
+    init = np.array([[1.0, 0.0, W[0, 2] / f], [0.0, 1.0, W[1, 2] / f]], np.float32)
+    criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
+    try:
+        _, warp = cv2.findTransformECC(b, a, init, cv2.MOTION_AFFINE, criteria, mask, 5)
+    except cv2.error:
+        return W, False
+    warp = warp.astype(np.float64)
+    scale = math.sqrt(abs(np.linalg.det(warp[:, :2])))
+    if not np.isfinite(warp).all() or not 0.8 <= scale <= 1.25:
+        return W, False
+    return np.hstack([warp[:, :2], warp[:, 2:] * f]), True
 
 
 # --- rule 6: illumination ----------------------------------------------------------------------------

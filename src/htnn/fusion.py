@@ -85,14 +85,25 @@ def normalise_cann_state(U: np.ndarray) -> np.ndarray:
     return U / m if m > 0 else np.zeros_like(U)
 
 
-def motion_crop(gray: np.ndarray, center_yx: tuple[float, float], side: float, n: int) -> np.ndarray:
-    """Crop a ``side``-pixel square of a gray frame at ``center_yx`` into n x n, zero outside the image."""
+def motion_crop(
+    gray: np.ndarray,
+    center_yx: tuple[float, float],
+    side: float,
+    n: int,
+    warp: np.ndarray | None = None,
+) -> np.ndarray:
+    """Crop a ``side``-pixel square of a gray frame at ``center_yx`` into n x n, zero outside the image.
+    ``warp`` (2 x 3, x/y pixels): the square is placed in another frame's coordinates and mapped into this
+    one through it (a camera's affine motion, :func:`htnn.adaptive.global_affine`)."""
     scale = side / n
     half = (n - 1) / 2.0
     M = np.array(
         [[scale, 0.0, center_yx[1] - scale * half], [0.0, scale, center_yx[0] - scale * half]],
         dtype=np.float64,
     )
+    if warp is not None:
+        W = np.asarray(warp, np.float64)
+        M = np.hstack([W[:, :2] @ M[:, :2], W[:, :2] @ M[:, 2:] + W[:, 2:]])
     return cv2.warpAffine(
         gray,
         M,

@@ -28,6 +28,7 @@ from htnn.adaptive import (
     AdaptiveLambda,
     AdaptiveParams,
     accept_remote_peak,
+    global_affine,
     global_shift,
     match_illumination,
     peak_width_sq,
@@ -176,15 +177,23 @@ class HybridTracker(Tracker):
                 side = self.branch.footprint(ann)
                 centre = tuple(self.branch.center)
                 prev_centre = centre
+                warp = None
                 if cfg.adaptive is not None and cfg.adaptive.align_motion:
                     h, w = 2.0 * self.branch.target_sz
-                    shift, _ = global_shift(self.prev_gray, gray, cfg.adaptive, exclude=(*centre, h, w))
-                    camera = (float(shift[0]), float(shift[1]))
-                    prev_centre = (centre[0] - shift[0], centre[1] - shift[1])
-                prev_crop = motion_crop(self.prev_gray, prev_centre, side, n)
+                    if cfg.adaptive.align_model == "affine":
+                        warp, _ = global_affine(self.prev_gray, gray, cfg.adaptive, exclude=(*centre, h, w))
+                        moved = warp[:, :2] @ np.array([centre[1], centre[0]]) + warp[:, 2]
+                        camera = (float(centre[0] - moved[1]), float(centre[1] - moved[0]))
+                    else:
+                        shift, _ = global_shift(self.prev_gray, gray, cfg.adaptive, exclude=(*centre, h, w))
+                        camera = (float(shift[0]), float(shift[1]))
+                        prev_centre = (centre[0] - shift[0], centre[1] - shift[1])
+                prev_crop = motion_crop(self.prev_gray, prev_centre, side, n, warp)
                 curr_crop = motion_crop(gray, centre, side, n)
                 if cfg.adaptive is not None and cfg.adaptive.photometric:
-                    prev_crop = self._match_illumination(prev_crop, curr_crop, prev_centre, centre, side)
+                    prev_crop = self._match_illumination(
+                        prev_crop, curr_crop, prev_centre, centre, side, warp
+                    )
                 M = motion_cue(prev_crop, curr_crop, cfg.fusion, n)
                 self.prev_gray = gray
             if cfg.drive == "fused":
@@ -262,6 +271,7 @@ class HybridTracker(Tracker):
         prev_centre: tuple[float, float],
         centre: tuple[float, float],
         side: float,
+        warp: np.ndarray | None = None,
     ) -> np.ndarray:
         """Rule 6 on this frame's crops: background moments, target box left out, image pixels only."""
         n = self.branch.n
@@ -269,7 +279,7 @@ class HybridTracker(Tracker):
         if getattr(self, "_ones", None) is None or self._ones.shape != shape:
             self._ones = np.ones(shape, np.float32)
         ones = self._ones
-        valid = (motion_crop(ones, prev_centre, side, n) > 0.999) & (
+        valid = (motion_crop(ones, prev_centre, side, n, warp) > 0.999) & (
             motion_crop(ones, centre, side, n) > 0.999
         )
         h, w = np.asarray(self.branch.target_sz, float) * n / side
