@@ -332,17 +332,12 @@ def global_affine(
     """2 x 3 affine W (x, y image pixels) with ``prev_gray(W p) ~ gray(p)`` (rule 3, affine model), and
     whether the ECC refinement was kept (False: W is the translation of :func:`global_shift`)."""
     p = params or AdaptiveParams()
-    shift, _ = global_shift(prev_gray, gray, p, exclude)
+    a, b, f, region = _downscaled_pair(prev_gray, gray, p, exclude)
+    shift, _ = _phase_shift(a, b, f, region, p)
     W = np.array([[1.0, 0.0, -shift[1]], [0.0, 1.0, -shift[0]]])
-    a, f = _small(prev_gray, p.align_max_side)
-    b, _ = _small(gray, p.align_max_side)
     mask = np.ones(a.shape, np.uint8)
-    if exclude is not None:
-        cy, cx, h, w = (v / f for v in exclude)
-        mask[
-            int(max(0, cy - h / 2)) : int(max(0, cy + h / 2 + 1)),
-            int(max(0, cx - w / 2)) : int(max(0, cx + w / 2 + 1)),
-        ] = 0
+    if region is not None:
+        mask[region] = 0
     init = np.array([[1.0, 0.0, W[0, 2] / f], [0.0, 1.0, W[1, 2] / f]], np.float32)
     criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
     try:
@@ -408,6 +403,46 @@ def _taper(shape: tuple[int, int], fraction: float = 0.25) -> np.ndarray:
     return np.outer(tukey(shape[0], fraction), tukey(shape[1], fraction)).astype(np.float32)
 
 
+def _downscaled_pair(
+    prev_gray: np.ndarray,
+    gray: np.ndarray,
+    p: AdaptiveParams,
+    exclude: tuple[float, float, float, float] | None,
+) -> tuple[np.ndarray, np.ndarray, float, tuple[slice, slice] | None]:
+    """Both frames area-downscaled (factor f: full = small * f) and the excluded region (cy, cx, h, w in
+    image pixels) as slices of the small frames, None when absent or empty."""
+    if prev_gray.shape != gray.shape:
+        raise ValueError(f"frames differ in size: {prev_gray.shape} vs {gray.shape}")
+    a, f = _small(prev_gray, p.align_max_side)
+    b, _ = _small(gray, p.align_max_side)
+    region = None
+    if exclude is not None:
+        cy, cx, h, w = (v / f for v in exclude)
+        y0, y1 = int(max(0, cy - h / 2)), int(min(a.shape[0], cy + h / 2 + 1))
+        x0, x1 = int(max(0, cx - w / 2)), int(min(a.shape[1], cx + w / 2 + 1))
+        if y1 > y0 and x1 > x0:
+            region = (slice(y0, y1), slice(x0, x1))
+    return a, b, f, region
+
+
+def _phase_shift(
+    a: np.ndarray, b: np.ndarray, f: float, region: tuple[slice, slice] | None, p: AdaptiveParams
+) -> tuple[np.ndarray, float]:
+    """:func:`global_shift` on the downscaled pair: the region filled with each frame's mean, then phase
+    correlation under the taper, scaled back to image pixels and gated."""
+    if region is not None:
+        a, b = a.copy(), b.copy()
+        a[region] = a.mean()
+        b[region] = b.mean()
+    (dx, dy), response = cv2.phaseCorrelate(a, b, _taper(a.shape))
+    shift = np.array([dy, dx], dtype=np.float64) * f
+    if not np.isfinite(shift).all() or response < p.align_min_response:
+        return np.zeros(2), float(response)
+    if float(np.hypot(*shift)) < p.align_min_shift:
+        shift = np.zeros(2)
+    return shift, float(response)
+
+
 def global_shift(
     prev_gray: np.ndarray,
     gray: np.ndarray,
@@ -419,22 +454,5 @@ def global_shift(
     filled with each frame's mean first, so the estimate sees only the background. Untrusted or
     negligible shifts come back as zeros."""
     p = params or AdaptiveParams()
-    if prev_gray.shape != gray.shape:
-        raise ValueError(f"frames differ in size: {prev_gray.shape} vs {gray.shape}")
-    a, f = _small(prev_gray, p.align_max_side)
-    b, _ = _small(gray, p.align_max_side)
-    if exclude is not None:
-        cy, cx, h, w = (v / f for v in exclude)
-        y0, y1 = int(max(0, cy - h / 2)), int(min(a.shape[0], cy + h / 2 + 1))
-        x0, x1 = int(max(0, cx - w / 2)), int(min(a.shape[1], cx + w / 2 + 1))
-        if y1 > y0 and x1 > x0:
-            a, b = a.copy(), b.copy()
-            a[y0:y1, x0:x1] = a.mean()
-            b[y0:y1, x0:x1] = b.mean()
-    (dx, dy), response = cv2.phaseCorrelate(a, b, _taper(a.shape))
-    shift = np.array([dy, dx], dtype=np.float64) * f
-    if not np.isfinite(shift).all() or response < p.align_min_response:
-        return np.zeros(2), float(response)
-    if float(np.hypot(*shift)) < p.align_min_shift:
-        shift = np.zeros(2)
-    return shift, float(response)
+    a, b, f, region = _downscaled_pair(prev_gray, gray, p, exclude)
+    return _phase_shift(a, b, f, region, p)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import dataclasses
 import json
 from pathlib import Path
 
@@ -40,7 +41,10 @@ def _run(args: argparse.Namespace) -> int:
             "baseline": args.baseline,
             "confidence": args.confidence,
             "runs": [str(Path(p)) for p in args.runs],
-            "groups": [{"group": r["group"], **{m: r[m].__dict__ for m in METRICS if m in r}} for r in rows],
+            "groups": [
+                {"group": r["group"], **{m: dataclasses.asdict(r[m]) for m in METRICS if m in r}}
+                for r in rows
+            ],
         }
         Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
     return 0

@@ -7,8 +7,10 @@ every default resolved, weights sha256, dataset name/options/stride, seed), in t
 spec, dataset spec, sequences); only missing sequences are tracked, in one parallel batch. Result
 directories of ``htnn eval`` runs (``OUT/results/<tracker>/``) whose ``config.json`` hash matches are
 imported (copied) instead of re-tracked.
-Parameters equal to the tracker's defaults are dropped before hashing, so a sensitivity point at the
-default value *is* the default run.
+Parameters equal to the tracker's defaults are dropped (:func:`canonical_params`), so a sensitivity point at
+the default value *is* the default run: for factories with ``DEFAULTS`` this is what makes the hashes equal;
+registry trackers hash equal anyway through their resolved settings, and the drop keeps the recorded
+parameters to the ones that differ.
 """
 
 from __future__ import annotations

@@ -143,6 +143,7 @@ class HybridTracker(Tracker):
         self.branch = SiamFCBranch(net, self.config.siamfc)
         self.cann = CANN(self.config.cann, dtype=torch.float32) if self.config.uses_cann else None
         self.diagnostics: list[FrameDiagnostics] = []
+        self._ones: np.ndarray | None = None  # frame-sized ones: the in-image mask of rule 6's crops
 
     # ------------------------------------------------------------------------------------------------
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
@@ -276,7 +277,7 @@ class HybridTracker(Tracker):
         """Rule 6 on this frame's crops: background moments, target box left out, image pixels only."""
         n = self.branch.n
         shape = self.prev_gray.shape[:2]
-        if getattr(self, "_ones", None) is None or self._ones.shape != shape:
+        if self._ones is None or self._ones.shape != shape:
             self._ones = np.ones(shape, np.float32)
         ones = self._ones
         valid = (motion_crop(ones, prev_centre, side, n, warp) > 0.999) & (
