@@ -106,8 +106,8 @@ def _gauss(w: float) -> np.ndarray:
 
 def test_adaptive_lambda_behaviour_on_constructed_motion() -> None:
     """Smooth fast motion (the CANN lags by alpha d_A every frame, the ANN is exact) -> lam_est 1; a static
-    target with a jittering ANN -> lam_est near 0 and lambda at its floor; the paper's lambda before
-    warm-up."""
+    target with a jittering ANN -> lam_est near 0 and lambda at its floor; the warm-up prior (the ANN
+    alone by default) before the statistics exist."""
     p = AdaptiveParams(lam_min=0.0)
     S_A, S_C = _gauss(4.0), _gauss(7.6)
     rng = np.random.default_rng(0)
@@ -117,7 +117,7 @@ def test_adaptive_lambda_behaviour_on_constructed_motion() -> None:
     track = [v * t for t in range(n)]
     est = AdaptiveLambda(p, lam_paper=0.92)
     lams = _feed(est, [v] * n, [0.5 * v] * n, track, S_A, S_C)
-    assert lams[0] == 0.92
+    assert lams[0] == 1.0
     assert est.last["lam_est"] == pytest.approx(1.0) and est.last["alpha"] == pytest.approx(0.5)
     assert lams[-1] == pytest.approx(1.0)
     # static target, white ANN jitter of 2 cells; the CANN follows half of each jump
@@ -130,6 +130,23 @@ def test_adaptive_lambda_behaviour_on_constructed_motion() -> None:
     # the default floor is the paper's lambda
     est = AdaptiveLambda(AdaptiveParams(), lam_paper=0.92)
     assert min(_feed(est, d_ann, [0.5 * d for d in d_ann], list(jitter), S_A, S_C)) == pytest.approx(0.92)
+
+
+def test_warmup_weight_is_the_prior_until_the_statistics_exist() -> None:
+    """``warmup_lam`` replaces the paper's lambda on the first ``warmup`` frames only; from then on rule 1
+    decides (here a jittering ANN around a static target pulls lambda to its floor)."""
+    S_A, S_C = _gauss(4.0), _gauss(7.6)
+    jitter = np.random.default_rng(1).normal(0, 2.0, (12, 2))
+    d_ann = [jitter[t] - (jitter[t - 1] if t else 0) for t in range(12)]
+    for prior, expected in ((None, 0.92), (1.0, 1.0)):
+        est = AdaptiveLambda(AdaptiveParams(warmup=5, warmup_lam=prior), lam_paper=0.92)
+        lams = _feed(est, d_ann, [0.5 * d for d in d_ann], list(jitter), S_A, S_C)
+        assert lams[:4] == [expected] * 4
+        assert lams[-1] == pytest.approx(0.92)
+    with pytest.raises(ValueError, match="warmup_lam"):
+        AdaptiveParams(warmup_lam=1.5)
+    with pytest.raises(ValueError, match="velocity_memory"):
+        AdaptiveParams(velocity_memory=0.5)
 
 
 def test_remote_peak_rule() -> None:

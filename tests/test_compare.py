@@ -107,3 +107,75 @@ def test_groups_from_the_benchmarks_own_tags(tmp_path, capsys) -> None:
     tags = sorted({t for n in names for t in ds[n].attributes})
     assert tags and all(f"| {t} |" in text for t in tags)
     assert f"| all | {len(names)} |" in text and "+10.0 [+10.0, +10.0]" in text
+
+
+def _track(n: int, offset) -> np.ndarray:
+    """Boxes 10 x 10 whose centres follow x = 50 + 3 t, y = 40, shifted by ``offset`` (n x 2 or 2)."""
+    c = np.stack([50 + 3.0 * np.arange(n), np.full(n, 40.0)], axis=1) + np.asarray(offset, float)
+    return np.hstack([c - 5.0, np.full((n, 2), 10.0)])
+
+
+def test_divergence_onset_and_who_was_closer() -> None:
+    from htnn.evaluation.divergence import divergence_onset, divergences, summarise
+
+    n = 12
+    gt = _track(n, [0, 0])
+    base = _track(n, [1.0, 0.0])  # 1 px right of the target throughout
+    off = np.zeros((n, 2))
+    off[:, 0] = 1.0
+    off[5:, 1] = 4.0  # from frame 5 on, 4 px below the baseline as well
+    d = divergence_onset(_track(n, off), base, gt, threshold=2.0, sequence="s")
+    assert d.frame == 5
+    assert d.error_tracker == pytest.approx(np.hypot(1.0, 4.0)) and d.error_baseline == pytest.approx(1.0)
+    assert d.precision_difference == 0.0  # 4.1 px stays within 20 px
+    absent = np.zeros(n, bool)
+    absent[5] = True  # not annotated there: the onset is the next frame that counts
+    assert divergence_onset(_track(n, off), base, gt, 2.0, absent).frame == 6
+    assert divergence_onset(base, base, gt) is None
+    with pytest.raises(ValueError, match="s: 12 tracker, 11 baseline"):
+        divergence_onset(base, base[:-1], gt, sequence="s")
+    # 7 onsets where the tracker is closer, 3 where the baseline is, 2 sequences that never part
+    tracks = {}
+    for i in range(12):
+        t_off = np.zeros((n, 2))
+        t_off[3:, 1] = 0.0 if i >= 10 else (-3.0 if i < 7 else 9.0)
+        b_off = np.zeros((n, 2))
+        b_off[3:, 1] = 0.0 if i >= 10 else 4.0
+        tracks[f"q{i}"] = (_track(n, t_off), _track(n, b_off), gt, None)
+    items = divergences(tracks, 2.0)
+    s = summarise(items, len(tracks))
+    assert (s.sequences, s.diverging, s.tracker_closer, s.baseline_closer, s.ties) == (12, 10, 7, 3, 0)
+    from math import comb
+
+    assert s.p_value == pytest.approx(2 * sum(comb(10, k) for k in range(7, 11)) / 2**10)
+    assert s.median_error_baseline == pytest.approx(4.0)
+
+
+def test_divergence_from_the_cli(tmp_path, capsys) -> None:
+    """--divergence on `htnn eval`-style result folders over a generated benchmark."""
+    from htnn.datasets.generator import generate_benchmark, preset, with_overrides
+    from htnn.datasets.registry import load_dataset
+
+    root = tmp_path / "gen"
+    generate_benchmark(root, with_overrides(preset("test"), n_sequences=2, n_frames=6), progress=False)
+    ds = load_dataset("got10k", root, subset="test")
+    rows = []
+    for name in ds.names:
+        gt = ds[name].boxes
+        moved = gt.copy()
+        moved[3:, 0] += 30.0  # 30 px off from frame 3 on: 3 of the 5 scored frames fail
+        for tracker, boxes in (("siamfc", gt), ("new", moved)):
+            d = tmp_path / "run" / "results" / tracker
+            d.mkdir(parents=True, exist_ok=True)
+            np.savetxt(d / f"{name}.txt", boxes, fmt="%.4f", delimiter=",")
+            rows.append((tracker, name, 1.0 if tracker == "siamfc" else 0.4, 1.0))
+    _write_run(tmp_path / "run", rows)
+    assert main(["compare", str(tmp_path / "run"), "--tracker", "new", "--baseline", "siamfc",
+                 "--dataset", "got10k", "--root", str(root), "--dataset-opt", "subset=test",
+                 "--divergence", "2"]) == 0  # fmt: skip
+    text = capsys.readouterr().out
+    assert "2 of 2 sequences" in text and "siamfc in 2" in text
+    assert text.count("| 3 | 30.0 | 0.0 | -60.0 |") == 2
+    bare = ["compare", str(tmp_path / "run"), "--tracker", "new", "--baseline", "siamfc", "--divergence", "2"]
+    assert main(bare) != 0
+    assert "--divergence needs --dataset" in capsys.readouterr().err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -231,3 +232,61 @@ def test_adaptive_options_run_together(tmp_path: Path) -> None:
     assert np.isfinite(out).all()
     shifts = np.array([d.camera_shift for d in tracker.diagnostics])
     assert np.abs(shifts).max() < 0.5
+
+
+def test_camera_transport_moves_the_cann_state_with_a_pan(tmp_path: Path) -> None:
+    """Rule 7: a camera panning 6 px per frame over a static scene moves the target by the pan alone,
+    10 grid cells, beyond the bump's reach. Without the transport the CANN's bump stays where the target
+    was (the one-step lag of a remote drive); moved by the estimated pan first, it sits on the target."""
+    rng = np.random.default_rng(3)
+    world = cv2.GaussianBlur(rng.uniform(0, 255, (200, 400, 3)).astype(np.float32), (0, 0), 1.5)
+    images = [
+        np.ascontiguousarray(world[40:160, 20 + 6 * t : 180 + 6 * t]).astype(np.uint8) for t in range(8)
+    ]
+    box = np.array([68.0, 48.0, 24.0, 24.0])
+    for transport in (False, True):
+        tracker = build_tracker(
+            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
+            camera_transport=transport, velocity_transport=False,
+        )  # fmt: skip
+        out, _ = tracker.track(images, box)
+        assert np.allclose(out[:, 2:], 24.0, atol=0.5)  # no scale change, so one cell size throughout
+        b = tracker.branch
+        cell = b.params.cell_pixels * b.x_sz / b.params.instance_sz
+        for d in tracker.diagnostics:
+            assert d.camera_shift == pytest.approx((0.0, -6.0), abs=0.3)
+            cann_px = (np.asarray(d.pos_cann) - 42) * cell  # the CANN peak's offset from the last estimate
+            if transport:
+                assert cann_px == pytest.approx(d.camera_shift, abs=1.5 * cell)
+            else:
+                assert np.abs(cann_px).max() <= cell
+
+
+def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: Path) -> None:
+    """Rule 7, velocity part: a patch crossing a static scene at 7 px (11.6 cells) per frame, the CANN
+    driven by the ANN response alone (nu_M = nu_AM = 0). Without the transport the bump never leaves the
+    last estimate (the drive lies beyond its reach); moved by the EMA of the decoded velocity it settles on
+    the target within a few frames (the EMA's time constant is 2 frames)."""
+    rng = np.random.default_rng(4)
+    scene = cv2.GaussianBlur(rng.uniform(100, 140, (140, 260, 3)).astype(np.float32), (0, 0), 2)
+    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
+    images = []
+    for t in range(10):
+        im = scene.copy()
+        im[58:82, 40 + 7 * t : 64 + 7 * t] = patch
+        images.append(im.astype(np.uint8))
+    box = np.array([41.0, 59.0, 24.0, 24.0])
+    for transport in (False, True):
+        tracker = build_tracker(
+            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
+            nu_M=0.0, nu_AM=0.0, velocity_transport=transport, camera_transport=False,
+        )  # fmt: skip
+        out, _ = tracker.track(images, box)
+        assert np.abs(np.diff(out[:, 0])).mean() == pytest.approx(7.0, abs=1.0)  # the tracker follows it
+        b = tracker.branch
+        cell = b.params.cell_pixels * b.x_sz / b.params.instance_sz
+        late = np.array([np.asarray(d.pos_cann) - 42 for d in tracker.diagnostics[4:]]) * cell
+        if transport:
+            assert late[:, 1] == pytest.approx(7.0, abs=1.5 * cell)
+        else:
+            assert np.abs(late[:, 1]).max() <= 2 * cell

@@ -1,6 +1,6 @@
-"""Adaptive fusion (``htnn_adaptive``): lambda per frame from the paper's fusion theory, and a motion cue
-that ignores camera motion. The fixed-parameter ``htnn`` is untouched; this only runs when
-:class:`AdaptiveParams` is set on the pipeline config.
+"""Adaptive fusion (``htnn_adaptive``): lambda per frame from the paper's fusion theory, a motion cue
+that ignores camera motion, and a CANN state carried with the predicted displacement. The fixed-parameter
+``htnn`` is untouched; this only runs when :class:`AdaptiveParams` is set on the pipeline config.
 
 Rule 1: lambda from the MSE-optimal convex weight, estimated online.
     For x_H = lam x_A + (1 - lam) x_C, the MSE (paper Eq. hybrid_mse) is minimised by
@@ -35,6 +35,19 @@ Rule 2: estimate weight -> map weight.
     both widths measured on this frame's maps (a sharp ANN peak needs less map weight for the same pull).
     The paper's lam = 0.92 is used until ``warmup`` frames have been seen and the result is kept in
     [lam_min, lam_max].
+
+Rule 1 before its statistics exist (``warmup_lam``).
+    For the first ``warmup`` frames there is no E|D|^2 or s_A to estimate lam* from, and the weight is a
+    prior. The CANN starts as a bump on the initial box with no motion history, so on those frames it is
+    pure lag: in the one-step model alpha = 1 and D = d_A (the whole displacement), which makes
+    lam* = 1 - s_A / (|v|^2 + s_A): close to 1 for any target that moves by more than the ANN's own
+    scatter per frame, and the CANN's smoothing has nothing to offer before it has followed the target
+    once. ``warmup_lam=None`` keeps the paper's lambda there (the fixed HTNN's behaviour); 1.0, the
+    default, hands those frames to the ANN alone. With the paper's lambda the first frames of a fast
+    target are HTNN's lag, and it shows where the adaptive tracker first parts from ANN^SiamFC: on the
+    generated training split its centre was the farther from the ground truth at 74 of 120 such onsets
+    (sign test p = 0.013); with this prior and rule 7 at 50 of 93 (p = 0.53;
+    ``htnn compare --divergence``).
 
 Rule 4: re-detection beyond the CANN's reach.
     The CANN's pull toward a remote peak is gated by its overlap with the bump (paper Eq.
@@ -80,6 +93,23 @@ Rule 6: illumination-compensated motion cue.
     M would become the image's own contrast. The gain is kept in [1/4, 4]. Measured, it does not remove
     the loss of the illumination group on the generated training split (the loss is not the motion
     cue's), so it is off (``photometric=True`` turns it on).
+
+Rule 7: transport of the CANN state by the predicted displacement.
+    The state lives on a grid recentred on each estimate (SPEC section 3), so it carries the target's
+    position but not its motion: a target displaced by d between frames meets a bump still at the old
+    position, and the one-step analysis gives a lag that grows with |d| / a and becomes total once d
+    leaves the bump's reach. Part of d is known before the frame is integrated: the camera's translation
+    (rule 3 measures it) moves a target at rest in the world by exactly that amount, and under the
+    nearly-constant-velocity model the target's own motion is predicted by its recent velocity. Rule 7
+    moves U by the predicted displacement, in whole cells, before the CANN integrates the frame
+    (``camera_transport``: the camera shift; ``velocity_transport``: plus the target's own velocity, an
+    EMA with time constant ``velocity_memory`` frames of the decoded displacement less the camera
+    shift), so the CANN only has to absorb the prediction error (tested: behind a 10-cell pan the bump
+    stays put without the transport and sits on the target with it; a target crossing the scene at 11
+    cells per frame is caught within a few frames). The transport only matters where the drive is weak
+    or overlaps the bump: a strong remote drive re-forms the bump at the drive's peak in any case. Both
+    parts are on by default (measured with the warm-up prior: the fast-motion group of the generated
+    validation split moves from -2.4 / -2.5 to +0.1 / -0.1 Pr / SR against ANN^SiamFC).
 """
 
 from __future__ import annotations
@@ -153,6 +183,20 @@ class AdaptiveParams:
             frame difference (rule 6). Off: on the 200 generated training sequences it left the
             illumination group where it was (-1.0 / -0.8 Pr / SR against ANN^SiamFC, -0.9 / -1.0 without)
             and lowered the overall difference from +0.4 / +0.2 to +0.1 / -0.1.
+        warmup_lam: the map weight on the ``warmup`` frames before rule 1 has statistics; None keeps the
+            paper's lambda. 1.0 (the ANN alone, the one-step model's lam* for a moving target seen by a
+            CANN with no motion history): on the 200 generated validation sequences it cut the loss to
+            ANN^SiamFC from -0.5 / -0.7 to -0.4 / -0.4 Pr / SR (the 10/30-fps fast-motion sequences that
+            HTNN's first-frame lag had sent onto clutter).
+        camera_transport: move the CANN state by the camera translation of rule 3 before integrating the
+            frame (rule 7).
+        velocity_transport: also move it by the target's own recent velocity (rule 7). With
+            ``warmup_lam=1`` and both transports the validation split's difference is -0.2 / -0.4, the
+            fast-motion group +0.1 / -0.1 (-2.4 / -2.5 with neither, -1.2 / -1.3 with ``warmup_lam``
+            alone); on the training split +0.0 / -0.2 against the previous default's +0.4 / +0.2 (a tie
+            inside the intervals over the 400 tuning sequences), with no bias left at the divergence
+            onsets (rule 1 before its statistics); ``docs/results/adaptive/README.md``.
+        velocity_memory: time constant (frames) of the velocity EMA of rule 7.
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).
@@ -174,6 +218,10 @@ class AdaptiveParams:
     fluctuation: str = "one_lag"
     photometric: bool = False
     align_model: str = "translation"
+    camera_transport: bool = True
+    velocity_transport: bool = True
+    velocity_memory: float = 2.0
+    warmup_lam: float | None = 1.0
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -184,6 +232,12 @@ class AdaptiveParams:
             raise ValueError("warmup must be >= 0, align_max_side >= 16 and d_floor > 0")
         if self.align_model not in ALIGN_MODELS:
             raise ValueError(f"align_model must be one of {ALIGN_MODELS}, got {self.align_model!r}")
+        if not self.velocity_memory >= 1.0:
+            raise ValueError(f"velocity_memory must be >= 1 frame, got {self.velocity_memory}")
+        if self.warmup_lam is not None and not (
+            isinstance(self.warmup_lam, (int, float)) and 0.0 <= self.warmup_lam <= 1.0
+        ):
+            raise ValueError(f"warmup_lam must be in [0, 1] or None, got {self.warmup_lam}")
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
             raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
@@ -291,8 +345,9 @@ class AdaptiveLambda:
         ``peak_width_sq(S_A)`` when the caller already has it."""
         p = self.params
         if self.frames < max(p.warmup, 3):
-            self.last = {"lam": self.lam_paper}
-            return self.lam_paper
+            lam0 = self.lam_paper if p.warmup_lam is None else p.warmup_lam
+            self.last = {"lam": lam0}
+            return lam0
         alpha = min(1.0, max(0.0, self.mean_DdA / self.mean_dA2)) if self.mean_dA2 > 0 else 1.0
         m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
         s_A = ann_fluctuation(self.mean_acc2, m2, p.fluctuation)

@@ -15,6 +15,7 @@ def _run(args: argparse.Namespace) -> int:
 
     results = load_per_sequence(args.runs, average=args.average)
     tags = None
+    ds = None
     if args.dataset:
         if not args.root:
             raise ValueError("--dataset needs --root (the benchmark folder) for the sequences' tags")
@@ -22,6 +23,10 @@ def _run(args: argparse.Namespace) -> int:
 
         ds = load_dataset(args.dataset, args.root, **parse_assignments(args.dataset_opts))
         tags = {name: ds[name].attributes for name in ds.names}
+    if args.divergence is not None:
+        if ds is None:
+            raise ValueError("--divergence needs --dataset and --root (the ground truth)")
+        _print_divergence(args, ds)
     columns = [c for c in args.by.split(",") if c] if args.by else None
     groups = load_groups(args.attributes, columns, tags)
     rows = compare(results, args.tracker, args.baseline, groups, args.confidence, args.resamples, args.seed)
@@ -50,6 +55,38 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _print_divergence(args: argparse.Namespace, ds) -> None:
+    from htnn.evaluation.divergence import divergences, load_boxes, summarise
+    from htnn.evaluation.runner import absent_mask
+
+    tracks = {}
+    for name in ds.names:
+        seq = ds[name]
+        t = load_boxes(args.runs, args.tracker, name)
+        b = load_boxes(args.runs, args.baseline, name)
+        tracks[name] = (t, b, seq.boxes, absent_mask(seq))
+    items = divergences(tracks, args.divergence)
+    s = summarise(items, len(tracks))
+    print(
+        f"divergence (centres > {args.divergence:g} px apart): {s.diverging} of {s.sequences} sequences; "
+        f"at the onset {args.tracker} closer to the ground truth in {s.tracker_closer}, {args.baseline} in "
+        f"{s.baseline_closer}, ties {s.ties} (sign test p = {s.p_value:.3g}); median centre error there "
+        f"{s.median_error_tracker:.1f} vs {s.median_error_baseline:.1f} px"
+    )
+    big = sorted(
+        (d for d in items if abs(d.precision_difference) > 0.1), key=lambda d: d.precision_difference
+    )
+    if big:
+        print(f"| sequence | onset frame | {args.tracker} error | {args.baseline} error | Pr difference |")
+        print("|---|---|---|---|---|")
+        for d in big:
+            print(
+                f"| {d.sequence} | {d.frame} | {d.error_tracker:.1f} | {d.error_baseline:.1f} | "
+                f"{100 * d.precision_difference:+.1f} |"
+            )
+    print()
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "compare",
@@ -72,6 +109,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset", default=None, help="also group by this benchmark's sequence tags")
     p.add_argument("--root", default=None, help="the benchmark folder for --dataset")
     p.add_argument("--dataset-opt", dest="dataset_opts", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument(
+        "--divergence",
+        type=float,
+        default=None,
+        metavar="PX",
+        help="also report where the two trackers' centres first part by more than PX pixels and which was "
+        "closer to the ground truth there (needs --dataset/--root)",
+    )
     p.add_argument("--confidence", type=float, default=0.9, help="interval level (default 0.9)")
     p.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples (default 9999)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")

@@ -34,7 +34,7 @@ from htnn.adaptive import (
     peak_width_sq,
     scale_at,
 )
-from htnn.cann import CANN, CANNParams
+from htnn.cann import CANN, CANNParams, shift_state
 from htnn.fusion import (
     FusionParams,
     estimation_fusion,
@@ -155,6 +155,7 @@ class HybridTracker(Tracker):
         self.prev_gray = to_gray(image) if self.config.uses_motion else None
         self.U = self.cann.bump(1).numpy() if self.cann is not None else None
         self.diagnostics = []
+        self._velocity = np.zeros(2)  # rule 7: the target's own image velocity (pixels per frame)
         adaptive = self.config.adaptive
         self.adaptive_lambda = (
             AdaptiveLambda(adaptive, self.config.fusion.lam) if adaptive and adaptive.adapt_lambda else None
@@ -203,6 +204,17 @@ class HybridTracker(Tracker):
                 I_ext = cfg.fusion.nu_M * M
             else:  # "ann": the paper's basic aligned formulation, I_ext = S_A
                 I_ext = ann.S_A
+            if cfg.adaptive is not None:
+                # rule 7: the state moves with the predicted displacement before it integrates this frame
+                move = np.zeros(2)
+                if camera is not None and cfg.adaptive.camera_transport:
+                    move += camera
+                if cfg.adaptive.velocity_transport:
+                    move += self._velocity
+                cell = self.branch.cell_size(ann)
+                di, dj = (int(round(v / cell)) for v in move)
+                if di or dj:
+                    self.U = shift_state(torch.from_numpy(self.U), di, dj).numpy()
             drive = np.asarray(I_ext, dtype=np.float32)[None]
             self.U = self.cann.run(self.U, drive)
             U_np = self.U[0].astype(np.float64)
@@ -235,7 +247,11 @@ class HybridTracker(Tracker):
                 # the grid (and so the displacement) stays the chosen scale's; only the size follows
                 ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
 
+        before = self.branch.center.copy()
         box = self.branch.apply(loc, ann)
+        if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
+            own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
+            self._velocity += (own - self._velocity) / max(1.0, cfg.adaptive.velocity_memory)
         if self.cann is not None:
             centre = n // 2
             shift = np.array([[loc[0] - centre, loc[1] - centre]])
