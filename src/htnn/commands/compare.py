@@ -15,18 +15,18 @@ def _run(args: argparse.Namespace) -> int:
 
     results = load_per_sequence(args.runs, average=args.average)
     tags = None
-    ds = None
     if args.dataset:
         if not args.root:
             raise ValueError("--dataset needs --root (the benchmark folder) for the sequences' tags")
         from htnn.datasets.registry import load_dataset
 
         ds = load_dataset(args.dataset, args.root, **parse_assignments(args.dataset_opts))
-        tags = {name: ds[name].attributes for name in ds.names}
+        sequences = {name: ds[name] for name in ds.names}
+        tags = {name: seq.attributes for name, seq in sequences.items()}
     if args.divergence is not None:
-        if ds is None:
+        if tags is None:
             raise ValueError("--divergence needs --dataset and --root (the ground truth)")
-        _print_divergence(args, ds)
+        _print_divergence(args, sequences)
     columns = [c for c in args.by.split(",") if c] if args.by else None
     groups = load_groups(args.attributes, columns, tags)
     rows = compare(results, args.tracker, args.baseline, groups, args.confidence, args.resamples, args.seed)
@@ -55,16 +55,19 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _print_divergence(args: argparse.Namespace, ds) -> None:
+def _print_divergence(args: argparse.Namespace, sequences: dict) -> None:
     from htnn.evaluation.divergence import divergences, load_boxes, summarise
     from htnn.evaluation.runner import absent_mask
 
-    tracks = {}
-    for name in ds.names:
-        seq = ds[name]
-        t = load_boxes(args.runs, args.tracker, name)
-        b = load_boxes(args.runs, args.baseline, name)
-        tracks[name] = (t, b, seq.boxes, absent_mask(seq))
+    tracks = {
+        name: (
+            load_boxes(args.runs, args.tracker, name),
+            load_boxes(args.runs, args.baseline, name),
+            seq.boxes,
+            absent_mask(seq),
+        )
+        for name, seq in sequences.items()
+    }
     items = divergences(tracks, args.divergence)
     s = summarise(items, len(tracks))
     print(

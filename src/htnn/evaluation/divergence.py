@@ -20,7 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
-from htnn.evaluation.metrics import center_error, evaluation_mask
+from htnn.evaluation.metrics import center_error, evaluation_mask, precision
+from htnn.evaluation.runner import result_paths
 
 __all__ = ["Divergence", "DivergenceSummary", "divergence_onset", "divergences", "summarise", "load_boxes"]
 
@@ -33,7 +34,8 @@ class Divergence:
         sequence: the sequence name.
         frame: first annotated frame (0-based) where the two centres are more than the threshold apart.
         error_tracker, error_baseline: centre errors (px) against the ground truth at that frame.
-        precision_difference: tracker - baseline precision (20 px) over the whole sequence.
+        precision_difference: tracker - baseline precision (:func:`htnn.evaluation.metrics.precision`, the
+            frames that count for the metrics) over the whole sequence.
     """
 
     sequence: str
@@ -55,11 +57,6 @@ class DivergenceSummary:
     p_value: float
     median_error_tracker: float
     median_error_baseline: float
-
-
-def _precision(err: np.ndarray, mask: np.ndarray, threshold: float = 20.0) -> float:
-    e = err[mask]
-    return float(np.mean(e <= threshold)) if len(e) else float("nan")
 
 
 def divergence_onset(
@@ -89,7 +86,7 @@ def divergence_onset(
         return None
     f = int(hits[0])
     et, eb = center_error(t, g), center_error(b, g)
-    return Divergence(sequence, f, float(et[f]), float(eb[f]), _precision(et, mask) - _precision(eb, mask))
+    return Divergence(sequence, f, float(et[f]), float(eb[f]), precision(et[mask]) - precision(eb[mask]))
 
 
 def divergences(
@@ -129,7 +126,7 @@ def summarise(items: Sequence[Divergence], sequences: int) -> DivergenceSummary:
 def load_boxes(runs: Sequence[str | Path], tracker: str, sequence: str) -> np.ndarray:
     """``<run>/results/<tracker>/<sequence>.txt`` from the first run that has it (``htnn eval`` layout)."""
     for run in runs:
-        path = Path(run) / "results" / tracker / f"{sequence}.txt"
+        path = result_paths(Path(run) / "results" / tracker, sequence)[0]
         if path.is_file():
             return np.loadtxt(path, delimiter=",", ndmin=2)
     raise FileNotFoundError(f"no results/{tracker}/{sequence}.txt in {', '.join(map(str, runs))}")

@@ -204,7 +204,9 @@ class HybridTracker(Tracker):
                 I_ext = cfg.fusion.nu_M * M
             else:  # "ann": the paper's basic aligned formulation, I_ext = S_A
                 I_ext = ann.S_A
-            if cfg.adaptive is not None:
+            if cfg.adaptive is not None and (
+                cfg.adaptive.camera_transport or cfg.adaptive.velocity_transport
+            ):
                 # rule 7: the state moves with the predicted displacement before it integrates this frame
                 move = np.zeros(2)
                 if camera is not None and cfg.adaptive.camera_transport:
@@ -251,7 +253,7 @@ class HybridTracker(Tracker):
         box = self.branch.apply(loc, ann)
         if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
             own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
-            self._velocity += (own - self._velocity) / max(1.0, cfg.adaptive.velocity_memory)
+            self._velocity += (own - self._velocity) / cfg.adaptive.velocity_memory  # EMA, memory >= 1
         if self.cann is not None:
             centre = n // 2
             shift = np.array([[loc[0] - centre, loc[1] - centre]])
