@@ -110,6 +110,38 @@ Rule 7: transport of the CANN state by the predicted displacement.
     or overlaps the bump: a strong remote drive re-forms the bump at the drive's peak in any case. Both
     parts are on by default (measured with the warm-up prior: the fast-motion group of the generated
     validation split moves from -2.4 / -2.5 to +0.1 / -0.1 Pr / SR against ANN^SiamFC).
+
+Rule 8: a sequential test between the fused track and ANN^SiamFC's own track (``arbitrate``).
+    Fusion (and rule 4) decide between two remote peaks on one frame's evidence, and the CANN then holds
+    whichever was chosen: a wrong rejection of the ANN's choice persists, because once the two tracks are
+    a search region apart the fused tracker no longer sees the other peak, while SiamFC, where it took a
+    wrong peak, can jump back. Two trackers that share the ANN branch also part without any rejection: a
+    sub-cell difference in where their regions are cropped is enough, on a weak response with two peaks,
+    to send them to different peaks. So the decision is made sequential, against ANN^SiamFC itself:
+    ``shadow="always"`` (the default) runs a SiamFC branch on the same template beside the fused tracker
+    from the first frame, updated by the ANN alone (box for box the ``siamfc`` tracker; where its state
+    equals the fused tracker's, this frame's response is shared), and a test starts whenever the two
+    centres are farther apart than the bump's reach sqrt(2) a (Eq. remote_peak_pull), once per parting.
+    ``shadow="on_demand"`` starts a shadow only where fusion or rule 4 overrules the ANN's choice on the
+    fused tracker's own region by more than that reach (the shadow starts at the alternative: the ANN's
+    choice, or the fused one where rule 4 jumped), so the ANN runs twice only while it lives; it misses
+    the partings that need no overruling. Each frame gives a raw score per track, r_S at the shadow's peak
+    and r_F, the best within the bump's reach of the fused choice, both as fractions of the first frame's
+    peak. Three hypotheses: H_S (the target is on the shadow track, the fused track is elsewhere), H_F
+    (the reverse) and H_0 (neither: the target is occluded or out of view). With g(r) = log p(r | on the
+    target) / p(r | elsewhere) and frames taken as independent, the log-likelihood ratios after t frames
+    are sum (g(r_S) - g(r_F)) for H_S against H_F and sum g(r_S) for H_S against H_0; the latter is run
+    as Page's CUSUM (reset at 0), since the shadow may only find the target after a few frames. Wald's
+    test hands the tracker to the shadow once both pass A = log((1 - beta) / alpha) (log 19 for
+    alpha = beta = 0.05): its centre and size, with the CANN restarted as a bump there, as at
+    initialisation, and no velocity. The first ratio falling to -A, ``arbitration_horizon`` frames
+    without a decision, or the two tracks meeting again within the bump's reach end the test and the
+    fused track goes on. g is not assumed: the equal-variance Gaussian model would make it linear (the
+    test would threshold the summed score difference), but measured it rises from -3.4 at r < 0.1 to
+    +2.2 at 0.9-1.0 and falls again above 1.1, where distractors that out-score the template live; it is
+    calibrated per bin of 0.1 on ANN^SiamFC's frames of the generated validation split (``SCORE_LLR``).
+    H_0 is what keeps a shadow on clutter from taking over a fused track whose own score collapses while
+    the target deforms or leaves the view.
 """
 
 from __future__ import annotations
@@ -134,11 +166,17 @@ __all__ = [
     "match_illumination",
     "ann_fluctuation",
     "FLUCTUATION_ESTIMATORS",
+    "TrackArbiter",
+    "SCORE_LLR",
+    "SCORE_LLR_EDGES",
+    "score_log_likelihood_ratio",
+    "score_log_likelihood_ratio_table",
 ]
 
 
 FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
 ALIGN_MODELS = ("translation", "affine")
+SHADOW_MODES = ("always", "on_demand")
 
 
 def ann_fluctuation(m1: float, m2: float | None, estimator: str = "two_lag") -> float:
@@ -197,6 +235,15 @@ class AdaptiveParams:
             inside the intervals over the 400 tuning sequences), with no bias left at the divergence
             onsets (rule 1 before its statistics); ``docs/results/adaptive/README.md``.
         velocity_memory: time constant (frames) of the velocity EMA of rule 7.
+        arbitrate: run the sequential test of rule 8 between the fused track and the ANN's own track where
+            they part beyond the CANN's reach.
+        arbitration_threshold: A of rule 8, the test's threshold on log-likelihood ratios: log(19), Wald's
+            boundary for error rates alpha = beta = 0.05.
+        arbitration_horizon: frames a shadow track lives without a decision (rule 8).
+        shadow: which track rule 8 tests the fused one against: ``"always"`` (ANN^SiamFC's own track, run
+            beside the fused one from the first frame; a test whenever the two are apart) or
+            ``"on_demand"`` (started only where fusion or rule 4 overrules the ANN's choice on the
+            fused track's own search region, so the ANN runs twice only then).
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).
@@ -222,6 +269,10 @@ class AdaptiveParams:
     velocity_transport: bool = True
     velocity_memory: float = 2.0
     warmup_lam: float | None = 1.0
+    arbitrate: bool = True
+    arbitration_threshold: float = math.log(19.0)
+    arbitration_horizon: int = 15
+    shadow: str = "always"
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -238,11 +289,80 @@ class AdaptiveParams:
             isinstance(self.warmup_lam, (int, float)) and 0.0 <= self.warmup_lam <= 1.0
         ):
             raise ValueError(f"warmup_lam must be in [0, 1] or None, got {self.warmup_lam}")
+        if not self.arbitration_threshold > 0 or self.arbitration_horizon < 1:
+            raise ValueError(
+                "arbitration_threshold must be > 0 and arbitration_horizon >= 1, got "
+                f"{self.arbitration_threshold}, {self.arbitration_horizon}"
+            )
+        if self.shadow not in SHADOW_MODES:
+            raise ValueError(f"shadow must be one of {SHADOW_MODES}, got {self.shadow!r}")
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
             raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
     def with_(self, **changes: object) -> AdaptiveParams:
         return replace(self, **changes)
+
+
+# --- rule 8: sequential test between the fused and the ANN's own track --------------------------------
+
+
+#: Rule 8's score model: log p(r | on the target) / p(r | elsewhere) for the raw peak score r as a fraction
+#: of the first frame's, on the bins [0, 0.1), [0.1, 0.2), ..., [1.1, 1.2), [1.2, inf) (scores below 0 count
+#: in the first). Calibrated with ANN^SiamFC on the 200 sequences of the generated validation split (the
+#: tuning split; ``docs/results/adaptive/tuning/calibrate_scores.py``): 6,450 frames with IoU >= 0.5
+#: against 1,867 with IoU 0, add-one smoothing (:func:`score_log_likelihood_ratio_table`).
+SCORE_LLR_EDGES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2)
+SCORE_LLR = (-3.36, -2.99, -2.59, -1.38, -1.28, -0.71, -0.19, 0.83, 1.46, 2.19, 0.66, -0.93, -0.05)
+
+
+def score_log_likelihood_ratio_table(
+    on_target: np.ndarray, elsewhere: np.ndarray, edges: tuple[float, ...] = SCORE_LLR_EDGES
+) -> np.ndarray:
+    """Per-bin log p(r | on) / p(r | elsewhere) from two samples of score fractions (add-one smoothing);
+    bins [e_k, e_k+1) and a last one [e_last, inf); values below e_0 count in the first bin."""
+    bins = np.r_[np.asarray(edges, float), np.inf]
+    counts = []
+    for sample in (on_target, elsewhere):
+        h, _ = np.histogram(np.clip(np.asarray(sample, float), edges[0], None), bins)
+        counts.append((h + 1.0) / (h.sum() + len(h)))
+    return np.log(counts[0] / counts[1])
+
+
+def score_log_likelihood_ratio(fraction: float) -> float:
+    """g(r): rule 8's per-frame log-likelihood ratio of "on the target" for a score fraction r."""
+    k = int(np.searchsorted(SCORE_LLR_EDGES, fraction, side="right")) - 1
+    return SCORE_LLR[min(max(k, 0), len(SCORE_LLR) - 1)]
+
+
+class TrackArbiter:
+    """The sequential test of rule 8 on the per-frame raw scores of two tracks (module docstring).
+
+    ``step(r_shadow, r_fused)`` adds g(r_S) - g(r_F) to the evidence of H_S against H_F and g(r_S) to the
+    CUSUM of H_S against H_0 (neither track on the target); it returns ``"shadow"`` once both reach the
+    threshold, ``"fused"`` once the evidence falls to -threshold or after ``horizon`` frames undecided,
+    else ``None``. Scores are taken as fractions of ``reference`` (the first frame's peak).
+    """
+
+    def __init__(self, reference: float, threshold: float, horizon: int) -> None:
+        if not (math.isfinite(reference) and reference > 0):
+            raise ValueError(f"the reference score must be finite and > 0, got {reference}")
+        self.reference = reference
+        self.threshold = threshold
+        self.horizon = horizon
+        self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
+        self.presence = 0.0  # CUSUM of H_S against H_0
+        self.frames = 0
+
+    def step(self, r_shadow: float, r_fused: float) -> str | None:
+        g_shadow = score_log_likelihood_ratio(r_shadow / self.reference)
+        self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference)
+        self.presence = max(0.0, self.presence + g_shadow)
+        self.frames += 1
+        if self.evidence >= self.threshold and self.presence >= self.threshold:
+            return "shadow"
+        if self.evidence <= -self.threshold or self.frames >= self.horizon:
+            return "fused"
+        return None
 
 
 # --- rule 5: the scale at the fused location --------------------------------------------------------

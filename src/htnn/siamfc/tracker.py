@@ -9,6 +9,7 @@ calls, so a hybrid tracker can decode from another map (S_C, S_H) on the same gr
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 
@@ -117,6 +118,13 @@ class SiamFCBranch:
         z = crop_and_resize(image, self.center, self.z_sz, p.exemplar_sz, self.avg_color)
         zt = torch.from_numpy(z).permute(2, 0, 1).unsqueeze(0)
         self.kernel = self.net.features(zt)
+
+    def fork(self) -> SiamFCBranch:
+        """A second branch on the same template and network, with a copy of this one's state."""
+        twin = copy.copy(self)
+        twin.center = self.center.copy()
+        twin.target_sz = self.target_sz.copy()
+        return twin
 
     @property
     def box(self) -> np.ndarray:

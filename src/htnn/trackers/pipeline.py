@@ -10,6 +10,9 @@
 | ``htnn``        | I_ext                             | S_H                       |
 | ``htnn_adaptive``| I_ext, camera motion removed     | S_H, lambda per frame (:mod:`htnn.adaptive`) |
 
+``htnn_adaptive`` also runs the ANN's own track as a shadow wherever the two part, and a sequential test
+decides which one the tracker follows (rule 8 of :mod:`htnn.adaptive`).
+
 Every variant shares the SiamFC branch's search-region handling and damped scale rule, so comparisons
 differ only in fusion.
 """
@@ -27,6 +30,7 @@ import torch
 from htnn.adaptive import (
     AdaptiveLambda,
     AdaptiveParams,
+    TrackArbiter,
     accept_remote_peak,
     global_affine,
     global_shift,
@@ -44,7 +48,7 @@ from htnn.fusion import (
     representation_fusion,
 )
 from htnn.siamfc.network import SiamNet
-from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
+from htnn.siamfc.tracker import AnnFrame, SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
 
 __all__ = ["DRIVES", "DECODES", "HybridConfig", "HybridTracker", "FrameDiagnostics", "to_gray"]
@@ -117,6 +121,8 @@ class FrameDiagnostics:
     camera_shift: tuple[float, float] | None = None
     score_ann: float | None = None
     score_final: float | None = None
+    evidence: float | None = None  # rule 8: the running test statistic while a shadow track lives
+    switched: bool = False  # rule 8: the tracker was handed to the shadow track on this frame
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -156,7 +162,13 @@ class HybridTracker(Tracker):
         self.U = self.cann.bump(1).numpy() if self.cann is not None else None
         self.diagnostics = []
         self._velocity = np.zeros(2)  # rule 7: the target's own image velocity (pixels per frame)
+        self._shadow: SiamFCBranch | None = None  # rule 8: the ANN's own track while it is tested
+        self._arbiter: TrackArbiter | None = None
+        self._score_ref: float | None = None  # rule 8: the first frame's ANN peak score
         adaptive = self.config.adaptive
+        self._parted_tested = False  # rule 8, "always": this parting of the two tracks has had its test
+        if adaptive is not None and adaptive.arbitrate and adaptive.shadow == "always":
+            self._shadow = self.branch.fork()  # ANN^SiamFC itself, run beside the fused track
         self.adaptive_lambda = (
             AdaptiveLambda(adaptive, self.config.fusion.lam) if adaptive and adaptive.adapt_lambda else None
         )
@@ -168,6 +180,18 @@ class HybridTracker(Tracker):
         ann = self.branch.respond(image)
         n = self.branch.n
         pos_ann = _argmax2d(ann.S_A)
+        shadow_score = None
+        if self._shadow is not None:  # rule 8: the shadow track is ANN^SiamFC from where it started
+            twin = self._shadow
+            same = (
+                np.array_equal(twin.center, self.branch.center)
+                and np.array_equal(twin.target_sz, self.branch.target_sz)
+                and twin.x_sz == self.branch.x_sz
+            )
+            s_ann = ann if same else twin.respond(image)  # the same state crops the same regions
+            s_loc = _argmax2d(s_ann.S_A)
+            self._shadow.apply(s_loc, s_ann)
+            shadow_score = float(s_ann.R[s_loc])
 
         M = I_ext = U_np = S_C = S_H = None
         pos_cann = None
@@ -240,14 +264,58 @@ class HybridTracker(Tracker):
                 lam = self.adaptive_lambda.weight(ann.S_A, S_C, w_ann_sq)
             S_H = estimation_fusion(ann.S_A, S_C, lam)
             loc = _argmax2d(S_H)
-            if cfg.adaptive is not None and cfg.adaptive.redetect:
+            if cfg.adaptive is not None:
                 a_cells = cfg.cann.a * n / (2 * np.pi)
                 reach_sq = w_ann_sq + 2 * a_cells**2
-                if accept_remote_peak(ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio):
+                alternative = loc if tuple(loc) != tuple(pos_ann) else None
+                if cfg.adaptive.redetect and accept_remote_peak(
+                    ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio
+                ):
                     loc = pos_ann
+                else:
+                    alternative = pos_ann if tuple(loc) != tuple(pos_ann) else None
             if cfg.adaptive is not None and cfg.adaptive.rescale and tuple(loc) != tuple(pos_ann):
                 # the grid (and so the displacement) stays the chosen scale's; only the size follows
                 ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
+
+        evidence = None
+        if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
+            if self._score_ref is None:
+                self._score_ref = float(ann.R[pos_ann])
+            bump_sq = 2 * (cfg.cann.a * n / (2 * np.pi)) ** 2  # the bump's reach (Eq. remote_peak_pull)
+            if cfg.adaptive.shadow == "always":
+                if self._score_ref > 0:
+                    # the shadow is ANN^SiamFC's own track; a test runs while the two are apart
+                    if not self._apart(loc, ann, bump_sq):
+                        self._arbiter, self._parted_tested = None, False
+                    elif self._arbiter is None and not self._parted_tested:
+                        self._arbiter = self._new_arbiter()
+                    if self._arbiter is not None:
+                        verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
+                        evidence = self._arbiter.evidence
+                        if verdict == "shadow":
+                            return self._hand_over(
+                                ann, pos_ann, pos_cann, lam, evidence, shadow_score, camera, M, I_ext, U_np
+                            )
+                        if verdict == "fused":
+                            self._arbiter, self._parted_tested = None, True
+            elif self._shadow is None and alternative is not None and self._score_ref > 0:
+                d = np.subtract(alternative, loc).astype(float)
+                if float(d @ d) > bump_sq:  # the two choices part beyond the bump's reach: test them
+                    self._shadow = self.branch.fork()
+                    self._shadow.apply(alternative, ann)
+                    self._arbiter = self._new_arbiter()
+            elif shadow_score is not None:
+                # the fused track's score near its own choice (the shadow's choice is its own peak)
+                verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
+                evidence = self._arbiter.evidence
+                met = not self._apart(loc, ann, bump_sq)
+                if verdict == "shadow":
+                    return self._hand_over(
+                        ann, pos_ann, pos_cann, lam, evidence, shadow_score, camera, M, I_ext, U_np
+                    )
+                if verdict == "fused" or met:
+                    self._shadow = self._arbiter = None
 
         before = self.branch.center.copy()
         box = self.branch.apply(loc, ann)
@@ -279,6 +347,68 @@ class HybridTracker(Tracker):
                     score_ann=float(ann.R[pos_ann]),
                     score_final=float(ann.R[tuple(loc)]),
                     camera_shift=camera,
+                    evidence=evidence,
+                )
+            )
+        return box
+
+    def _apart(self, loc: tuple[int, int], ann: AnnFrame, reach_sq_cells: float) -> bool:
+        """Rule 8: the shadow's centre lies beyond the reach from where the fused choice ``loc`` puts the
+        tracker (reach in grid cells, compared in image pixels)."""
+        gap = self._shadow.center - (self.branch.center + self.branch.cell_to_displacement(loc, ann))
+        return float(gap @ gap) > reach_sq_cells * self.branch.cell_size(ann) ** 2
+
+    def _new_arbiter(self) -> TrackArbiter:
+        a = self.config.adaptive
+        return TrackArbiter(self._score_ref, a.arbitration_threshold, a.arbitration_horizon)
+
+    def _hand_over(
+        self,
+        ann: AnnFrame,
+        pos_ann: tuple[int, int],
+        pos_cann: tuple[int, int] | None,
+        lam: float,
+        evidence: float | None,
+        shadow_score: float,
+        camera: tuple[float, float] | None,
+        M: np.ndarray | None,
+        I_ext: np.ndarray | None,
+        U_np: np.ndarray | None,
+    ) -> np.ndarray:
+        """Rule 8 decided for the shadow track: it becomes the tracker; the CANN restarts on it."""
+        if self.config.adaptive.shadow == "always":
+            self.branch = self._shadow.fork()  # ANN^SiamFC's track goes on beside it
+            self._parted_tested = False
+        else:
+            self.branch, self._shadow = self._shadow, None
+        self._arbiter = None
+        self._velocity = np.zeros(2)
+        if self.cann is not None:
+            self.U = self.cann.bump(1).numpy()
+        box = self.branch.box
+        if self.record:
+            f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
+            c = self.branch.n // 2
+            self.diagnostics.append(
+                FrameDiagnostics(
+                    frame=self.frame_index,
+                    S_A=f32(ann.S_A),
+                    M=f32(M),
+                    I_ext=f32(I_ext),
+                    U=f32(U_np),
+                    S_C=None,
+                    S_H=None,
+                    pos_ann=pos_ann,
+                    pos_cann=pos_cann,
+                    pos_final=(c, c),
+                    scale_id=ann.scale_id,
+                    box=box.copy(),
+                    lam=lam,
+                    camera_shift=camera,
+                    score_ann=float(ann.R[pos_ann]),
+                    score_final=shadow_score,
+                    evidence=evidence,
+                    switched=True,
                 )
             )
         return box
@@ -305,6 +435,13 @@ class HybridTracker(Tracker):
         c = (n - 1) / 2.0
         box = (int(c - h / 2), int(np.ceil(c + h / 2)) + 1, int(c - w / 2), int(np.ceil(c + w / 2)) + 1)
         return match_illumination(prev_crop, curr_crop, valid, box)
+
+
+def _peak_near(R: np.ndarray, loc: tuple[int, int], radius_sq: float) -> float:
+    """The highest value of R within sqrt(radius_sq) cells of ``loc``."""
+    rows, cols = np.ogrid[: R.shape[0], : R.shape[1]]
+    disc = (rows - loc[0]) ** 2 + (cols - loc[1]) ** 2 <= radius_sq
+    return float(R[disc].max())
 
 
 def _as_rgb(image: np.ndarray) -> np.ndarray:

@@ -1,0 +1,85 @@
+"""Calibrate rule 8's score model (htnn.adaptive.SCORE_LLR) on a generated split.
+
+Runs ANN^SiamFC over every sequence, records each frame's raw peak score as a fraction of the first
+tracked frame's and the IoU of its box with the ground truth, and prints the per-bin log-likelihood
+ratio log p(r | IoU >= 0.5) / p(r | IoU = 0). The frames are cached as JSON lines, so a second call only
+recomputes the table.
+
+    python docs/results/adaptive/tuning/calibrate_scores.py --root /tmp/gen_val200 --subset val \\
+        --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth --cache /tmp/calib_val.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from htnn.adaptive import SCORE_LLR_EDGES, score_log_likelihood_ratio_table
+from htnn.datasets.registry import load_dataset
+from htnn.trackers.registry import build_tracker
+
+_ARGS: argparse.Namespace | None = None
+_TRACKER = None
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    x1, y1 = max(a[0], b[0]), max(a[1], b[1])
+    x2, y2 = min(a[0] + a[2], b[0] + b[2]), min(a[1] + a[3], b[1] + b[3])
+    inter = max(0.0, x2 - x1) * max(0.0, y2 - y1)
+    return float(inter / (a[2] * a[3] + b[2] * b[3] - inter))
+
+
+def _track(name: str) -> tuple[str, list[tuple[float, float | None]]]:
+    global _TRACKER
+    if _TRACKER is None:
+        torch.set_num_threads(1)
+        _TRACKER = build_tracker("siamfc", weights=_ARGS.weights, record=True)
+    seq = load_dataset("got10k", _ARGS.root, subset=_ARGS.subset)[name]
+    _TRACKER.init(seq.frame(0), seq.boxes[0])
+    rows = []
+    for i in range(1, len(seq)):
+        box = _TRACKER.update(seq.frame(i))
+        truth = seq.boxes[i]
+        rows.append(
+            (_TRACKER.diagnostics[-1].score_ann, _iou(box, truth) if np.isfinite(truth).all() else None)
+        )
+    return name, rows
+
+
+def main() -> None:
+    global _ARGS
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", required=True)
+    parser.add_argument("--subset", default="val")
+    parser.add_argument("--weights", required=True)
+    parser.add_argument("--cache", required=True, type=Path)
+    parser.add_argument("--workers", type=int, default=2)
+    _ARGS = parser.parse_args()
+    if not _ARGS.cache.exists():
+        names = load_dataset("got10k", _ARGS.root, subset=_ARGS.subset).names
+        with mp.get_context("fork").Pool(_ARGS.workers) as pool, _ARGS.cache.open("w") as f:
+            for result in tqdm(pool.imap_unordered(_track, names), total=len(names), desc="siamfc"):
+                f.write(json.dumps(result) + "\n")
+    on, off = [], []
+    for line in _ARGS.cache.read_text().splitlines():
+        _, rows = json.loads(line)
+        reference = rows[0][0]
+        for score, iou in rows:
+            if iou is not None and iou >= 0.5:
+                on.append(score / reference)
+            elif iou == 0.0:
+                off.append(score / reference)
+    table = score_log_likelihood_ratio_table(np.array(on), np.array(off))
+    print(f"{len(on)} frames with IoU >= 0.5, {len(off)} with IoU 0")
+    print("SCORE_LLR_EDGES =", SCORE_LLR_EDGES)
+    print("SCORE_LLR =", tuple(round(float(v), 2) for v in table))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,203 @@
+"""Rule 8 of htnn_adaptive: the sequential test between the fused track and the ANN's own track."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from scipy import stats
+
+from htnn.adaptive import (
+    SCORE_LLR,
+    SCORE_LLR_EDGES,
+    TrackArbiter,
+    score_log_likelihood_ratio,
+    score_log_likelihood_ratio_table,
+)
+from htnn.fusion import normalise_ann_response
+from htnn.siamfc import SiamNet
+from htnn.siamfc.tracker import AnnFrame, SiamFCBranch
+from htnn.trackers import build_tracker
+
+
+def test_score_model_lookup_follows_its_bins() -> None:
+    assert score_log_likelihood_ratio(0.95) == SCORE_LLR[9]
+    assert score_log_likelihood_ratio(0.0) == score_log_likelihood_ratio(-3.0) == SCORE_LLR[0]
+    assert score_log_likelihood_ratio(1.2) == score_log_likelihood_ratio(40.0) == SCORE_LLR[-1]
+    assert len(SCORE_LLR) == len(SCORE_LLR_EDGES)
+
+
+def test_score_model_calibration_recovers_a_known_density_ratio() -> None:
+    """Samples from N(0.8, 0.25) (on the target) and N(0.5, 0.3) (elsewhere): each bin's estimate matches
+    the log ratio of the two normal distributions' probabilities of that bin."""
+    rng = np.random.default_rng(0)
+    on, off = rng.normal(0.8, 0.25, 400_000), rng.normal(0.5, 0.3, 400_000)
+    table = score_log_likelihood_ratio_table(on, off)
+    edges = np.r_[-np.inf, np.asarray(SCORE_LLR_EDGES[1:]), np.inf]
+    p_on = np.diff(stats.norm.cdf(edges, 0.8, 0.25))
+    p_off = np.diff(stats.norm.cdf(edges, 0.5, 0.3))
+    well_sampled = (p_on > 5e-3) & (p_off > 5e-3)
+    assert well_sampled.sum() >= 10
+    assert table[well_sampled] == pytest.approx(np.log(p_on / p_off)[well_sampled], abs=0.05)
+
+
+def test_arbiter_decides_as_wald_and_the_cusum_predict() -> None:
+    """Scores 0.95 vs 0.55 of the reference: g = 2.19 and -0.71, so the evidence grows by 2.90 a frame
+    and passes A = log 19 = 2.944 on the second frame; the other way round it falls as fast. A shadow
+    that is merely less unlikely than a collapsing fused track (0.35 vs 0.05) gains evidence against
+    H_F but none against H_0 (neither on the target), so it is never handed the tracker."""
+    A = np.log(19.0)
+    for shadow, fused, verdict in ((9.5, 5.5, "shadow"), (5.5, 9.5, "fused")):
+        arbiter = TrackArbiter(reference=10.0, threshold=A, horizon=50)
+        assert [arbiter.step(shadow, fused) for _ in range(2)] == [None, verdict]
+        g_s, g_f = score_log_likelihood_ratio(shadow / 10), score_log_likelihood_ratio(fused / 10)
+        assert arbiter.evidence == pytest.approx(2 * (g_s - g_f))
+    neither = TrackArbiter(reference=10.0, threshold=A, horizon=6)
+    assert [neither.step(3.5, 0.5) for _ in range(6)] == [None] * 5 + ["fused"]
+    assert neither.evidence > A and neither.presence == 0.0
+
+
+def test_fork_copies_the_state_and_shares_the_template() -> None:
+    torch.manual_seed(0)
+    branch = SiamFCBranch(SiamNet(), None)
+    image = np.random.default_rng(0).integers(0, 255, (120, 160, 3), dtype=np.uint8)
+    branch.init(image, np.array([60.0, 40.0, 24.0, 24.0]))
+    twin = branch.fork()
+    assert twin.kernel is branch.kernel
+    twin.center += 10.0
+    twin.target_sz *= 2.0
+    assert branch.center == pytest.approx([50.5, 70.5]) and branch.target_sz == pytest.approx([24.0, 24.0])
+
+
+# --- a constructed world: response maps made analytically from where each branch looks ---------------
+
+SIGMA_CELLS = 6.0
+
+
+def _world_respond(objects_by_frame: dict[int, list[tuple[tuple[float, float], float]]]):
+    """A stand-in for SiamFCBranch.respond: the raw response is a sum of Gaussian blobs, one per object
+    (image position, peak score), placed by the branch's own centre and cell size; the frame number is
+    read from pixel (0, 0), so a shadow branch sees the same world from its own position."""
+
+    def respond(self: SiamFCBranch, image: np.ndarray) -> AnnFrame:
+        frame = int(image[0, 0, 0])
+        cell = self.params.cell_pixels * self.x_sz / self.params.instance_sz
+        c = (self.n - 1) / 2.0
+        rows, cols = np.mgrid[: self.n, : self.n].astype(float)
+        R = np.zeros((self.n, self.n))
+        for (y, x), score in objects_by_frame[frame]:
+            r0, c0 = c + (y - self.center[0]) / cell, c + (x - self.center[1]) / cell
+            R += score * np.exp(-((rows - r0) ** 2 + (cols - c0) ** 2) / (2 * SIGMA_CELLS**2))
+        S_A = normalise_ann_response(R, self.window, self.params.window_influence)
+        peaks = np.array([R.max() * 0.9, R.max(), R.max() * 0.9])
+        return AnnFrame(R=R, S_A=S_A, scale_id=1, x_sz=self.x_sz, peak_scores=peaks, R_scales=None)
+
+    return respond
+
+
+def _static_frames(count: int) -> list[np.ndarray]:
+    background = np.random.default_rng(5).integers(0, 255, (120, 200, 3), dtype=np.uint8)
+    frames = []
+    for t in range(count):
+        im = background.copy()
+        im[0, 0] = t  # the frame number, for the stand-in response
+        frames.append(im)
+    return frames
+
+
+def _track(monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", frames: int = 12):
+    monkeypatch.setattr(SiamFCBranch, "respond", _world_respond(world))
+    torch.manual_seed(0)
+    weights = tmp_path / "random.pth"
+    torch.save(SiamNet().state_dict(), weights)
+    tracker = build_tracker(
+        "htnn_adaptive", weights=weights, record=True, precision="fp32",
+        nu_A=0.0, nu_M=0.0, nu_AM=0.0,  # a CANN with memory only: the fused track cannot follow a jump
+        redetect=False, adapt_lambda=False, velocity_transport=False, arbitrate=arbitrate, shadow=shadow,
+    )  # fmt: skip
+    box = np.array([69.0, 49.0, 24.0, 24.0])  # centre (row 60.5 - 1, col 80.5 - 1) in 0-based pixels
+    out, _ = tracker.track(_static_frames(frames), box)
+    return out, tracker
+
+
+@pytest.mark.parametrize(("shadow", "first_step"), [("always", 2), ("on_demand", 3)])
+def test_the_shadow_track_takes_over_when_the_target_jumped_beyond_the_cann(
+    monkeypatch, tmp_path, shadow: str, first_step: int
+) -> None:
+    """The target (score 10 on frame 1, the reference) jumps 15 px (25 cells, beyond the bump's 7.7) at
+    frame 2 and scores 9.5 there; a look-alike (8.8) stays where it was. The ANN chooses the target (its
+    S_A is 4 % higher); the CANN's bump (lambda 0.92) keeps the fused estimate on the look-alike, and
+    without rule 8 it stays there. With rule 8 the ANN's choice is tested as a shadow track: each frame
+    adds g(0.95) - g(0.88) = 2.19 - 1.46 = 0.73 to the evidence, which passes log 19 on the fifth. With
+    ``shadow="always"`` the shadow is ANN^SiamFC itself, which followed the jump at frame 2, so the test
+    starts there; ``"on_demand"`` starts the shadow at frame 2 and tests it from frame 3."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=False)
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1  # back to 0-based (x, y) centres
+    assert np.abs(centres[1:, 0] - start[1]).max() < 1.0  # held on the look-alike throughout
+    assert tracker.diagnostics[1].pos_ann[1] > 42 + 20  # while the ANN itself chose the jumped target
+
+    out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, shadow=shadow)
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    last = first_step + 4
+    assert [d.frame for d in tracker.diagnostics if d.switched] == [last]  # five steps
+    evidence = [d.evidence for d in tracker.diagnostics if d.evidence is not None]
+    step = SCORE_LLR[9] - SCORE_LLR[8]
+    assert evidence == pytest.approx([step * k for k in range(1, 6)])
+    assert np.abs(centres[1:last, 0] - start[1]).max() < 1.0
+    assert np.abs(centres[last:, 0] - jumped[1]).max() < 1.0
+    assert np.abs(centres[last:, 1] - jumped[0]).max() < 1.0
+
+
+@pytest.mark.parametrize(
+    ("shadow", "tested"), [("always", [True, False, False]), ("on_demand", [False, True, False])]
+)
+def test_a_transient_distractor_is_tested_and_rejected(
+    monkeypatch, tmp_path, shadow: str, tested: list[bool]
+) -> None:
+    """A distractor (score 10.6) flashes 15 px away on frame 1 only; the target (10) stays put. The ANN
+    takes the flash, fusion does not, and the flash becomes a shadow track. On frame 2 the shadow, a
+    SiamFC track, finds only the target in its region and jumps back onto it; the two tracks meet, which
+    ends the test, and the fused track, which never moved, goes on: boxes identical to the tracker
+    without rule 8. (With ``shadow="always"`` the shadow is ANN^SiamFC, which took the flash itself on
+    frame 1: tested there, back with the fused track on frame 2.)"""
+    start, flash = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0), (flash, 10.6)]}
+    world.update({t: [(start, 10.0)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=False)
+    out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, shadow=shadow)
+    assert not any(d.switched for d in tracker.diagnostics)
+    assert tracker.diagnostics[0].pos_ann[1] > 42 + 20  # the ANN took the flash on frame 1
+    assert np.allclose(out, plain)
+    assert tracker._arbiter is None  # the test ended
+    assert [d.evidence is not None for d in tracker.diagnostics[:3]] == tested
+
+
+def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
+    """With ``shadow="always"`` the shadow track reproduces the ``siamfc`` tracker box for box (random
+    weights on a textured scene, so the two trackers do part)."""
+    rng = np.random.default_rng(6)
+    scene = rng.integers(0, 255, (140, 220, 3), dtype=np.uint8)
+    patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
+    frames = []
+    for t in range(10):
+        im = scene.copy()
+        im[50 + 2 * t : 74 + 2 * t, 60 + 5 * t : 84 + 5 * t] = patch
+        frames.append(im)
+    box = np.array([61.0, 51.0, 24.0, 24.0])
+    torch.manual_seed(0)
+    weights = tmp_path / "random.pth"
+    torch.save(SiamNet().state_dict(), weights)
+    siamfc = build_tracker("siamfc", weights=weights, precision="fp32")
+    expected, _ = siamfc.track(frames, box)
+    tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", shadow="always")
+    tracker.init(frames[0], box)
+    shadow_boxes = [box]
+    for frame in frames[1:]:
+        tracker.update(frame)
+        shadow_boxes.append(tracker._shadow.box)
+    assert np.allclose(np.array(shadow_boxes), expected, atol=1e-9)
