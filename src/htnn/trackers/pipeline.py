@@ -278,7 +278,7 @@ class HybridTracker(Tracker):
                 # the grid (and so the displacement) stays the chosen scale's; only the size follows
                 ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
 
-        evidence = None
+        evidence, switched = None, False
         if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
             if self._score_ref is None:
                 self._score_ref = float(ann.R[pos_ann])
@@ -294,9 +294,7 @@ class HybridTracker(Tracker):
                         verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
                         evidence = self._arbiter.evidence
                         if verdict == "shadow":
-                            return self._hand_over(
-                                ann, pos_ann, pos_cann, lam, evidence, shadow_score, camera, M, I_ext, U_np
-                            )
+                            switched = True
                         if verdict == "fused":
                             self._arbiter, self._parted_tested = None, True
             elif self._shadow is None and alternative is not None and self._score_ref > 0:
@@ -311,21 +309,24 @@ class HybridTracker(Tracker):
                 evidence = self._arbiter.evidence
                 met = not self._apart(loc, ann, bump_sq)
                 if verdict == "shadow":
-                    return self._hand_over(
-                        ann, pos_ann, pos_cann, lam, evidence, shadow_score, camera, M, I_ext, U_np
-                    )
-                if verdict == "fused" or met:
+                    switched = True
+                elif verdict == "fused" or met:
                     self._shadow = self._arbiter = None
 
-        before = self.branch.center.copy()
-        box = self.branch.apply(loc, ann)
-        if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
-            own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
-            self._velocity += (own - self._velocity) / cfg.adaptive.velocity_memory  # EMA, memory >= 1
-        if self.cann is not None:
-            centre = n // 2
-            shift = np.array([[loc[0] - centre, loc[1] - centre]])
-            self.U = self.cann.carry(self.U, shift)
+        if switched:
+            box = self._hand_over()
+            loc, S_C, S_H, score_final = (n // 2, n // 2), None, None, shadow_score
+        else:
+            score_final = float(ann.R[tuple(loc)])
+            before = self.branch.center.copy()
+            box = self.branch.apply(loc, ann)
+            if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
+                own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
+                self._velocity += (own - self._velocity) / cfg.adaptive.velocity_memory  # EMA, memory >= 1
+            if self.cann is not None:
+                centre = n // 2
+                shift = np.array([[loc[0] - centre, loc[1] - centre]])
+                self.U = self.cann.carry(self.U, shift)
 
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
@@ -343,11 +344,12 @@ class HybridTracker(Tracker):
                     pos_final=tuple(loc),
                     scale_id=ann.scale_id,
                     box=box.copy(),
-                    lam=lam if S_H is not None else None,
+                    lam=lam if S_H is not None or switched else None,
                     score_ann=float(ann.R[pos_ann]),
-                    score_final=float(ann.R[tuple(loc)]),
+                    score_final=score_final,
                     camera_shift=camera,
                     evidence=evidence,
+                    switched=switched,
                 )
             )
         return box
@@ -362,19 +364,7 @@ class HybridTracker(Tracker):
         a = self.config.adaptive
         return TrackArbiter(self._score_ref, a.arbitration_threshold, a.arbitration_horizon)
 
-    def _hand_over(
-        self,
-        ann: AnnFrame,
-        pos_ann: tuple[int, int],
-        pos_cann: tuple[int, int] | None,
-        lam: float,
-        evidence: float | None,
-        shadow_score: float,
-        camera: tuple[float, float] | None,
-        M: np.ndarray | None,
-        I_ext: np.ndarray | None,
-        U_np: np.ndarray | None,
-    ) -> np.ndarray:
+    def _hand_over(self) -> np.ndarray:
         """Rule 8 decided for the shadow track: it becomes the tracker; the CANN restarts on it."""
         if self.config.adaptive.shadow == "always":
             self.branch = self._shadow.fork()  # ANN^SiamFC's track goes on beside it
@@ -385,33 +375,7 @@ class HybridTracker(Tracker):
         self._velocity = np.zeros(2)
         if self.cann is not None:
             self.U = self.cann.bump(1).numpy()
-        box = self.branch.box
-        if self.record:
-            f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
-            c = self.branch.n // 2
-            self.diagnostics.append(
-                FrameDiagnostics(
-                    frame=self.frame_index,
-                    S_A=f32(ann.S_A),
-                    M=f32(M),
-                    I_ext=f32(I_ext),
-                    U=f32(U_np),
-                    S_C=None,
-                    S_H=None,
-                    pos_ann=pos_ann,
-                    pos_cann=pos_cann,
-                    pos_final=(c, c),
-                    scale_id=ann.scale_id,
-                    box=box.copy(),
-                    lam=lam,
-                    camera_shift=camera,
-                    score_ann=float(ann.R[pos_ann]),
-                    score_final=shadow_score,
-                    evidence=evidence,
-                    switched=True,
-                )
-            )
-        return box
+        return self.branch.box
 
     def _match_illumination(
         self,
