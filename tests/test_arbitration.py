@@ -59,6 +59,26 @@ def test_arbiter_decides_as_wald_and_the_cusum_predict() -> None:
     assert neither.evidence > A and neither.presence == 0.0
 
 
+def test_cusum_arbiter_detects_a_late_change_and_never_decides_for_the_fused_track() -> None:
+    """Page's form: 20 frames where neither track is favoured (both 0.65 of the reference), then the shadow
+    finds the target (0.95) while the fused track holds a look-alike (0.88). Wald's test ends at its
+    horizon before the change; the CUSUM hands over on the frame its arithmetic predicts, and under H_F
+    (the fused track on the target, the shadow on the look-alike) it never does, however long it runs."""
+    A = np.log(19.0)
+    scores = [(6.5, 6.5)] * 20 + [(9.5, 8.8)] * 10
+    wald = TrackArbiter(reference=10.0, threshold=A, horizon=15)
+    assert [wald.step(*s) for s in scores[:15]] == [None] * 14 + ["fused"]
+    step = SCORE_LLR[9] - SCORE_LLR[8]  # 0.73 a frame after the change
+    expected = 20 + int(np.ceil(A / step))  # presence passes A after 2 frames (g(0.95) = 2.19)
+    cusum = TrackArbiter(reference=10.0, threshold=A, horizon=15, cusum=True)
+    verdicts = [cusum.step(*s) for s in scores[:expected]]
+    assert verdicts == [None] * (expected - 1) + ["shadow"]
+    assert cusum.evidence == pytest.approx(step * (expected - 20))
+    under_h_f = TrackArbiter(reference=10.0, threshold=A, horizon=15, cusum=True)
+    assert all(under_h_f.step(8.8, 9.5) is None for _ in range(1000))
+    assert under_h_f.evidence == 0.0 and under_h_f.presence > A
+
+
 def test_fork_copies_the_state_and_shares_the_template() -> None:
     torch.manual_seed(0)
     branch = SiamFCBranch(SiamNet(), None)
@@ -107,7 +127,9 @@ def _static_frames(count: int) -> list[np.ndarray]:
     return frames
 
 
-def _track(monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", frames: int = 12):
+def _track(
+    monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", frames: int = 12, **params
+):
     monkeypatch.setattr(SiamFCBranch, "respond", _world_respond(world))
     torch.manual_seed(0)
     weights = tmp_path / "random.pth"
@@ -116,6 +138,7 @@ def _track(monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "a
         "htnn_adaptive", weights=weights, record=True, precision="fp32",
         nu_A=0.0, nu_M=0.0, nu_AM=0.0,  # a CANN with memory only: the fused track cannot follow a jump
         redetect=False, adapt_lambda=False, velocity_transport=False, arbitrate=arbitrate, shadow=shadow,
+        **params,
     )  # fmt: skip
     box = np.array([69.0, 49.0, 24.0, 24.0])  # centre (row 60.5 - 1, col 80.5 - 1) in 0-based pixels
     out, _ = tracker.track(_static_frames(frames), box)
@@ -175,6 +198,29 @@ def test_a_transient_distractor_is_tested_and_rejected(
     assert np.allclose(out, plain)
     assert tracker._arbiter is None  # the test ended
     assert [d.evidence is not None for d in tracker.diagnostics[:3]] == tested
+
+
+def test_the_cusum_catches_a_track_that_refinds_the_target_after_the_horizon(monkeypatch, tmp_path) -> None:
+    """The target jumps 15 px at frame 2 (9.5; the look-alike that stays scores 8.8), so ANN^SiamFC
+    follows it and the fused track does not, as above; then for frames 3-16 both dim to 6.5 (neither
+    track favoured: the evidence holds at g(0.95) - g(0.88) = 0.73) and from frame 17 they are back.
+    Wald's test runs out at its horizon on frame 16 and the parting is never tested again: the fused
+    track stays on the look-alike to the end. The CUSUM keeps testing: its evidence, 0.73 after frame 2,
+    gains 0.73 a frame from frame 17 and passes log 19 on frame 19 + 1 = 20 (presence: 2.19 a frame)."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)], 2: [(jumped, 9.5), (start, 8.8)]}
+    world.update({t: [(jumped, 6.5), (start, 6.5)] for t in range(3, 17)})
+    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(17, 26)})
+    A, step = np.log(19.0), SCORE_LLR[9] - SCORE_LLR[8]
+    expected = 16 + int(np.ceil(A / step - 1))  # 1 step before the dim frames, the rest after them
+    for test, switched in (("sprt", []), ("cusum", [expected])):
+        out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, frames=26, arbitration_test=test)
+        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        assert [d.frame for d in tracker.diagnostics if d.switched] == switched, test
+        end = switched[0] if switched else 26
+        assert np.abs(centres[1:end, 0] - start[1]).max() < 1.0
+        if switched:
+            assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0
 
 
 def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:

@@ -122,3 +122,21 @@ def test_parity_with_original_matlab_features(original_weights: Path, precision:
 
     # int8 keeps the issue's 0.999 with full-range activations (VNNI); the 7-bit fallback measured 0.998.
     assert cosine >= (0.998 if precision == "int8" and not cpu_has_vnni() else 0.999), cosine
+
+
+def test_auto_precision_is_bf16_only_where_the_cpu_runs_it_natively(monkeypatch) -> None:
+    """``precision="auto"`` (the default) resolves on construction, so configs and results record what ran:
+    bf16 on CPUs with native bf16 convolutions, fp32 elsewhere (emulated bf16 measured 8x slower than
+    fp32 on an AVX2-only CPU); explicit choices are kept and unknown ones are refused by name."""
+    from htnn.siamfc import network
+    from htnn.siamfc.tracker import SiamFCParams
+
+    for native, expected in ((True, "bf16"), (False, "fp32")):
+        monkeypatch.setattr(network, "cpu_has_fast_bf16", lambda native=native: native)
+        assert SiamFCParams().precision == SiamFCParams(precision="auto").precision == expected
+        assert SiamNet().prepare_inference("auto").precision == expected
+        assert {p: SiamFCParams(precision=p).precision for p in network.PRECISIONS} == {
+            p: p for p in network.PRECISIONS
+        }
+    with pytest.raises(ValueError, match="'fp16'"):
+        SiamFCParams(precision="fp16")

@@ -17,6 +17,7 @@ import pytest
 import torch
 
 from htnn.siamfc.checkpoints import load_siamfc
+from htnn.siamfc.network import cpu_has_fast_bf16
 from htnn.siamfc.train import TrainConfig, parameter_digest, train
 
 # Small crops keep the runs cheap: 127 / 159 crops give 5 x 5 responses, 95 / 127 crops too (2 x 2
@@ -82,9 +83,10 @@ def _state(path: Path) -> dict[str, torch.Tensor]:
 
 @pytest.mark.slow
 def test_loss_falls_and_outputs(data: Path, tmp_path: Path) -> None:
-    # lr 1e-2 (siamfc-pytorch's initial lr) so that 30 iterations make visible progress.
+    # lr 1e-2 (siamfc-pytorch's initial lr) so that 30 iterations make visible progress. bf16 only where the
+    # CPU runs it natively: emulated (AVX2 only) these 30 iterations took 454 s against about 30 s.
     cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), epochs=1, batch_size=8, pairs_per_epoch=240,
-                      lr_start=1e-2, lr_end=1e-3, bf16=True, seed=0, **FAST)  # fmt: skip
+                      lr_start=1e-2, lr_end=1e-3, bf16=cpu_has_fast_bf16(), seed=0, **FAST)  # fmt: skip
     result = train(cfg)
     losses = np.array(result.losses)
     assert len(losses) == 30 and result.iteration == 30 and result.epoch == 1
@@ -105,6 +107,19 @@ def test_loss_falls_and_outputs(data: Path, tmp_path: Path) -> None:
     state = torch.load(out / "train_state.pt", map_location="cpu", weights_only=False)
     assert (state["epoch"], state["batch"], state["iteration"]) == (1, 0, 30)
     assert {"optimizer", "scheduler", "rng", "model", "config"} <= set(state)
+
+
+def test_bf16_training_step_matches_fp32(data: Path, tmp_path: Path) -> None:
+    # The bf16 autocast path on every CPU: one iteration on the same pairs (same seed), so the first loss
+    # is the same batch through the same initial weights; bf16 keeps about 3 significant digits.
+    losses = {}
+    for bf16 in (False, True):
+        cfg = TrainConfig(data=str(data), out=str(tmp_path / f"bf16_{bf16}"), epochs=1, batch_size=4,
+                          pairs_per_epoch=4, bf16=bf16, seed=3, **TINY)  # fmt: skip
+        losses[bf16] = train(cfg).losses
+    assert len(losses[True]) == len(losses[False]) == 1
+    assert np.isfinite(losses[True]).all()
+    assert abs(losses[True][0] - losses[False][0]) < 0.02 * abs(losses[False][0]), losses
 
 
 def test_resume_reproduces_uninterrupted_run(data: Path, tmp_path: Path) -> None:

@@ -177,6 +177,7 @@ __all__ = [
 FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
 ALIGN_MODELS = ("translation", "affine")
 SHADOW_MODES = ("always", "on_demand")
+ARBITRATION_TESTS = ("cusum", "sprt")
 
 
 def ann_fluctuation(m1: float, m2: float | None, estimator: str = "two_lag") -> float:
@@ -239,7 +240,10 @@ class AdaptiveParams:
             they part beyond the CANN's reach.
         arbitration_threshold: A of rule 8, the test's threshold on log-likelihood ratios: log(19), Wald's
             boundary for error rates alpha = beta = 0.05.
-        arbitration_horizon: frames a shadow track lives without a decision (rule 8).
+        arbitration_horizon: frames a test lives without a decision (rule 8, ``arbitration_test="sprt"``).
+        arbitration_test: the form of rule 8's test of H_S against H_F: ``"cusum"`` (Page's CUSUM, run as
+            long as the two tracks are apart, so a track that re-finds the target late in a parting is
+            still detected) or ``"sprt"`` (Wald's test, once per parting, ended at -A or the horizon).
         shadow: which track rule 8 tests the fused one against: ``"always"`` (ANN^SiamFC's own track, run
             beside the fused one from the first frame; a test whenever the two are apart) or
             ``"on_demand"`` (started only where fusion or rule 4 overrules the ANN's choice on the
@@ -273,6 +277,7 @@ class AdaptiveParams:
     arbitration_threshold: float = math.log(19.0)
     arbitration_horizon: int = 15
     shadow: str = "always"
+    arbitration_test: str = "sprt"
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -293,6 +298,10 @@ class AdaptiveParams:
             raise ValueError(
                 "arbitration_threshold must be > 0 and arbitration_horizon >= 1, got "
                 f"{self.arbitration_threshold}, {self.arbitration_horizon}"
+            )
+        if self.arbitration_test not in ARBITRATION_TESTS:
+            raise ValueError(
+                f"arbitration_test must be one of {ARBITRATION_TESTS}, got {self.arbitration_test!r}"
             )
         if self.shadow not in SHADOW_MODES:
             raise ValueError(f"shadow must be one of {SHADOW_MODES}, got {self.shadow!r}")
@@ -340,15 +349,18 @@ class TrackArbiter:
     ``step(r_shadow, r_fused)`` adds g(r_S) - g(r_F) to the evidence of H_S against H_F and g(r_S) to the
     CUSUM of H_S against H_0 (neither track on the target); it returns ``"shadow"`` once both reach the
     threshold, ``"fused"`` once the evidence falls to -threshold or after ``horizon`` frames undecided,
-    else ``None``. Scores are taken as fractions of ``reference`` (the first frame's peak).
+    else ``None``. With ``cusum=True`` the evidence is Page's CUSUM too (reset at 0): the test never
+    decides for the fused track and runs as long as it is stepped. Scores are taken as fractions of
+    ``reference`` (the first frame's peak).
     """
 
-    def __init__(self, reference: float, threshold: float, horizon: int) -> None:
+    def __init__(self, reference: float, threshold: float, horizon: int, cusum: bool = False) -> None:
         if not (math.isfinite(reference) and reference > 0):
             raise ValueError(f"the reference score must be finite and > 0, got {reference}")
         self.reference = reference
         self.threshold = threshold
         self.horizon = horizon
+        self.cusum = cusum
         self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
         self.presence = 0.0  # CUSUM of H_S against H_0
         self.frames = 0
@@ -356,10 +368,14 @@ class TrackArbiter:
     def step(self, r_shadow: float, r_fused: float) -> str | None:
         g_shadow = score_log_likelihood_ratio(r_shadow / self.reference)
         self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference)
+        if self.cusum:
+            self.evidence = max(0.0, self.evidence)
         self.presence = max(0.0, self.presence + g_shadow)
         self.frames += 1
         if self.evidence >= self.threshold and self.presence >= self.threshold:
             return "shadow"
+        if self.cusum:
+            return None
         if self.evidence <= -self.threshold or self.frames >= self.horizon:
             return "fused"
         return None

@@ -51,7 +51,7 @@ def run_speed_benchmark(
     weights: str | Path | None = None,
     sequences: SequenceABC[str | Path] | None = None,
     max_frames: int | None = None,
-    precisions: SequenceABC[str] = ("bf16",),
+    precisions: SequenceABC[str] = ("auto",),
     threads: int | None = None,
     overrides: dict[str, Any] | None = None,
 ) -> list[dict]:
@@ -64,6 +64,7 @@ def run_speed_benchmark(
     """
     from htnn.datasets.devdata import dev_sequences, shared_weights
     from htnn.datasets.registry import open_sequence
+    from htnn.siamfc.network import resolve_precision
     from htnn.trackers.registry import build_tracker
 
     if threads:
@@ -75,6 +76,7 @@ def run_speed_benchmark(
         raise FileNotFoundError("no sequences: pass --sequences DIR ... (../shared/data is not present)")
     if weights is None:
         weights = shared_weights()
+    precisions = list(dict.fromkeys(resolve_precision(p) for p in precisions))  # "auto" -> what runs
     keys = [(name, dtype) for dtype in precisions for name in trackers]
     built = {
         f"{name}|{dtype}": build_tracker(name, weights=weights, precision=dtype, **(overrides or {}))

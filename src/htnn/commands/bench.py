@@ -41,8 +41,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--max-frames", type=int, default=None, help="frames per sequence (default all)")
     s.add_argument(
         "--precision",
-        default="bf16",
-        help="bf16, fp32, int8, comma-separated ones, 'both' (bf16,fp32) or 'all' (bf16,fp32,int8)",
+        default="auto",
+        help="auto (bf16 where the CPU runs it natively, else fp32), bf16, fp32, int8, comma-separated "
+        "ones, 'both' (bf16,fp32) or 'all' (bf16,fp32,int8)",
     )
     s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     s.add_argument("--json", type=Path, default=None, help="write records {tracker, precision, fps, ...}")
@@ -81,9 +82,9 @@ def run_cann(args: argparse.Namespace) -> int:
 def run_speed(args: argparse.Namespace) -> int:
     from htnn.bench.speed import format_speed_table, run_speed_benchmark
     from htnn.evaluation.runner import parse_assignments
-    from htnn.siamfc.network import PRECISIONS
+    from htnn.siamfc.network import PRECISIONS, resolve_precision
 
-    named = {"both": "bf16,fp32", "all": ",".join(PRECISIONS)}
+    named = {"both": "bf16,fp32", "all": ",".join(PRECISIONS), "auto": resolve_precision("auto")}
     precisions = tuple(p for p in named.get(args.precision, args.precision).split(",") if p)
     bad = [p for p in precisions if p not in PRECISIONS]
     if bad:

@@ -12,9 +12,28 @@ from torch import nn
 from htnn.siamfc.backbone import AlexNetV1
 from htnn.siamfc.head import SiamFCHead
 
-__all__ = ["SiamNet", "PRECISIONS"]
+__all__ = ["SiamNet", "PRECISIONS", "cpu_has_fast_bf16", "resolve_precision"]
 
 PRECISIONS = ("bf16", "fp32", "int8")
+
+
+def cpu_has_fast_bf16() -> bool:
+    """Whether oneDNN runs bf16 convolutions natively on this CPU (AVX-512 or AMX).
+
+    Why it matters: where it does not (an AVX2-only CPU), PyTorch emulates bf16 and a 3-crop AlexNet
+    forward measured 1.39 s against 0.17 s in fp32 (2-core AMD EPYC with AVX2 only); on the AVX-512/AMX
+    machines the same forward is several times faster in bf16 than in fp32.
+    """
+    return bool(torch.backends.mkldnn.is_available() and torch.ops.mkldnn._is_mkldnn_bf16_supported())
+
+
+def resolve_precision(precision: str) -> str:
+    """``"auto"`` -> ``"bf16"`` where :func:`cpu_has_fast_bf16`, else ``"fp32"``; the others unchanged."""
+    if precision == "auto":
+        return "bf16" if cpu_has_fast_bf16() else "fp32"
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be 'auto' or one of {PRECISIONS}, got {precision!r}")
+    return precision
 
 
 class SiamNet(nn.Module):
@@ -29,14 +48,13 @@ class SiamNet(nn.Module):
         return self.head(self.backbone(z), self.backbone(x))
 
     # --- inference helpers ---------------------------------------------------------------------
-    def prepare_inference(self, precision: str = "bf16") -> SiamNet:
+    def prepare_inference(self, precision: str = "auto") -> SiamNet:
         """Eval mode, no gradients, channels-last memory layout; ``precision`` picks the arithmetic.
 
         ``"int8"`` builds (once per network) a post-training-quantised copy of the backbone
         (:mod:`htnn.siamfc.quantize`); the float backbone stays for training and the other modes.
         """
-        if precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {PRECISIONS}, got {precision!r}")
+        precision = resolve_precision(precision)
         self.eval()
         for p in self.parameters():
             p.requires_grad_(False)

@@ -19,7 +19,7 @@ import torch
 
 from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
-from htnn.siamfc.network import PRECISIONS, SiamNet
+from htnn.siamfc.network import SiamNet, resolve_precision
 
 __all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
 
@@ -40,8 +40,11 @@ class SiamFCParams:
         response_sz: SiamFC's response side (17).
         response_up: upsampling factor; 5 gives the 85-cell CANN grid, 16 SiamFC's classic 272 cells.
         total_stride: backbone stride (8).
-        precision: ``"bf16"`` (channels-last bf16 autocast, the default), ``"fp32"``, or ``"int8"``
+        precision: ``"bf16"`` (channels-last bf16 autocast), ``"fp32"``, or ``"int8"``
             (post-training-quantised backbone, :mod:`htnn.siamfc.quantize`; fastest on CPUs without AMX).
+            The default, ``"auto"``, is resolved on construction (so configs record what ran): bf16 where
+            the CPU runs it natively (AVX-512 or AMX), else fp32
+            (:func:`htnn.siamfc.network.resolve_precision`).
     """
 
     exemplar_sz: int = 127
@@ -55,15 +58,14 @@ class SiamFCParams:
     response_sz: int = 17
     response_up: int = 5
     total_stride: int = 8
-    precision: str = "bf16"
+    precision: str = "auto"
 
     def __post_init__(self) -> None:
         if self.scale_num < 1 or self.scale_num % 2 == 0:
             raise ValueError(f"scale_num must be odd and >= 1, got {self.scale_num}")
         if self.response_up < 1:
             raise ValueError(f"response_up must be >= 1, got {self.response_up}")
-        if self.precision not in PRECISIONS:
-            raise ValueError(f"precision must be one of {PRECISIONS}, got {self.precision!r}")
+        object.__setattr__(self, "precision", resolve_precision(self.precision))
 
     @property
     def grid(self) -> int:

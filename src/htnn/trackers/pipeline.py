@@ -288,7 +288,7 @@ class HybridTracker(Tracker):
                     # the shadow is ANN^SiamFC's own track; a test runs while the two are apart
                     if not self._apart(loc, ann, bump_sq):
                         self._arbiter, self._parted_tested = None, False
-                    elif self._arbiter is None and not self._parted_tested:
+                    elif self._arbiter is None and not self._parted_tested:  # a CUSUM is never "fused"
                         self._arbiter = self._new_arbiter()
                     if self._arbiter is not None:
                         verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
@@ -362,7 +362,12 @@ class HybridTracker(Tracker):
 
     def _new_arbiter(self) -> TrackArbiter:
         a = self.config.adaptive
-        return TrackArbiter(self._score_ref, a.arbitration_threshold, a.arbitration_horizon)
+        return TrackArbiter(
+            self._score_ref,
+            a.arbitration_threshold,
+            a.arbitration_horizon,
+            cusum=a.arbitration_test == "cusum",
+        )
 
     def _hand_over(self) -> np.ndarray:
         """Rule 8 decided for the shadow track: it becomes the tracker; the CANN restarts on it."""
