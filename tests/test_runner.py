@@ -189,7 +189,7 @@ def test_other_config_is_not_reused(data, tmp_path):
     other = [TrackerSpec("oracle", "htnn.evaluation.testing:oracle", {"dx": 1.0})]
     with pytest.raises(ConfigMismatchError, match="--force"):
         run_evaluation(_dataset(data), other, out, progress=False)
-    with pytest.raises(ConfigMismatchError):  # a different stride is another config too
+    with pytest.raises(ConfigMismatchError, match=r"changed: dataset\.stride: 1 -> 2\)"):  # named
         run_evaluation(_dataset(data, stride=2), _trackers(), out, progress=False)
     s = run_evaluation(_dataset(data), other, out, progress=False, force=True)
     assert s["trackers"]["oracle"]["auc"] < 20 / 21  # the shift costs overlap: new results were made
@@ -212,7 +212,7 @@ def test_registry_trackers_are_keyed_by_their_resolved_defaults(data, tmp_path, 
     assert s["trackers"]["htnn"]["sequences"] == 3 and _results(out) == first
     original = registry.make_config
     monkeypatch.setattr(registry, "make_config", lambda v, **p: original(v, **{"lam": 0.5, **p}))
-    with pytest.raises(ConfigMismatchError):
+    with pytest.raises(ConfigMismatchError, match=r"resolved\.config\.fusion\.lam: 0\.92 -> 0\.5"):
         run_evaluation(_dataset(data), [TrackerSpec("htnn")], out, progress=False)
     # a file parameter is keyed by its content: a retrained HSTNN head is another configuration
     head = tmp_path / "head.pth"

@@ -686,18 +686,41 @@ def _config_hash(cfg: dict) -> str:
     return hashlib.sha256(json.dumps(keyed, sort_keys=True, default=_json_default).encode()).hexdigest()[:16]
 
 
+def _flatten(cfg: object, prefix: str = "") -> dict[str, object]:
+    if isinstance(cfg, dict):
+        flat: dict[str, object] = {}
+        for k, v in cfg.items():
+            flat.update(_flatten(v, f"{prefix}.{k}" if prefix else str(k)))
+        return flat
+    return {prefix: cfg}
+
+
+def _config_differences(old: dict, new: dict, limit: int = 6) -> list[str]:
+    """``"key: old -> new"`` for each setting (dotted path) that differs between two stored configs."""
+    a, b = (
+        _flatten({k: v for k, v in old.items() if k not in ("hash", "params_given")}),
+        _flatten(json.loads(_dumps({k: v for k, v in new.items() if k != "params_given"}))),
+    )
+    keys = [k for k in sorted(set(a) | set(b)) if a.get(k, "<absent>") != b.get(k, "<absent>")]
+    shown = [f"{k}: {a.get(k, '<absent>')!r} -> {b.get(k, '<absent>')!r}" for k in keys[:limit]]
+    return shown + ([f"... and {len(keys) - limit} more"] if len(keys) > limit else [])
+
+
 def _prepare_tracker_dir(tdir: Path, cfg: dict, digest: str, force: bool, out: Path) -> None:
     cfg_file = tdir / "config.json"
     if cfg_file.is_file():
         try:
-            old = json.loads(cfg_file.read_text()).get("hash")
-        except (OSError, ValueError):
-            old = None
+            stored = json.loads(cfg_file.read_text())
+            old = stored.get("hash")
+        except (OSError, ValueError, AttributeError):
+            stored, old = None, None
         if old != digest:
             if not force:
+                changed = _config_differences(stored, cfg) if isinstance(stored, dict) else []
                 raise ConfigMismatchError(
-                    f"{tdir} holds results of another configuration (hash {old}, now {digest}); "
-                    f"pick another --out than {out} or pass --force to discard them"
+                    f"{tdir} holds results of another configuration (hash {old}, now {digest}"
+                    + (f"; changed: {'; '.join(changed)}" if changed else "")
+                    + f"); pick another --out than {out} or pass --force to discard them"
                 )
             shutil.rmtree(tdir)
     elif tdir.is_dir() and any(tdir.glob("*.txt")):
