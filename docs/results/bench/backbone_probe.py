@@ -30,8 +30,9 @@ def main() -> None:
     print(f"cpu capability {torch.backends.cpu.get_cpu_capability()}, native bf16 {cpu_has_fast_bf16()}, "
           f"precision=auto -> {resolve_precision('auto')}, {args.threads} threads")  # fmt: skip
     reference = None
+    # one network for every precision, so the cosines compare the arithmetic alone
+    net = load_siamfc(args.weights) if args.weights else SiamNet()
     for precision in ("fp32", *[p for p in PRECISIONS if p != "fp32"]):
-        net = load_siamfc(args.weights) if args.weights else SiamNet()
         net.prepare_inference(precision)
         for _ in range(3):
             feats = net.features(crops)
