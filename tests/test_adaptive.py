@@ -161,6 +161,18 @@ def test_remote_peak_rule() -> None:
     assert not accept_remote_peak(R, (45, 44), (42, 42), reach, 2.0)
     R[10, 70] = 1.5
     assert not accept_remote_peak(R, (10, 70), (42, 42), reach, 2.0)
+    for border in (
+        (0, 70),
+        (84, 30),
+        (20, 0),
+        (20, 84),
+    ):  # a maximum on the border, 3x: taken unless interior
+        R[border] = 3.0
+        assert accept_remote_peak(R, border, (42, 42), reach, 2.0)
+        assert not accept_remote_peak(R, border, (42, 42), reach, 2.0, interior=True)
+    assert accept_remote_peak(R, (1, 83), (42, 42), reach, 2.0, interior=True) is False  # R there is 0
+    R[1, 83] = 3.0
+    assert accept_remote_peak(R, (1, 83), (42, 42), reach, 2.0, interior=True)  # one cell in: a peak
 
 
 def _textured(shape, seed):

@@ -11,8 +11,11 @@ from scipy import stats
 
 from htnn.adaptive import (
     SCORE_LLR,
+    SCORE_LLR_AGREED,
     SCORE_LLR_EDGES,
+    AdaptiveParams,
     TrackArbiter,
+    agreed_reference,
     score_log_likelihood_ratio,
     score_log_likelihood_ratio_table,
 )
@@ -57,6 +60,26 @@ def test_arbiter_decides_as_wald_and_the_cusum_predict() -> None:
     neither = TrackArbiter(reference=10.0, threshold=A, horizon=6)
     assert [neither.step(3.5, 0.5) for _ in range(6)] == [None] * 5 + ["fused"]
     assert neither.evidence > A and neither.presence == 0.0
+
+
+def test_asymmetric_boundaries_follow_walds_error_rates() -> None:
+    """alpha = 0.05 (a wrong hand-over) and beta = 0.01 (a wrongly kept fused track): Wald's lower boundary
+    is -log((1 - alpha) / beta) = -log 95. A fused track scoring 0.95 against the shadow's 0.88 takes
+    g(0.95) - g(0.88) a frame from the evidence: the decision for it needs ceil(log 95 / step) frames
+    against ceil(log 19 / step) with the symmetric boundary; the decision for the shadow is unchanged."""
+    step = SCORE_LLR[9] - SCORE_LLR[8]
+    for fused_threshold, frames in ((None, np.log(19.0)), (np.log(95.0), np.log(95.0))):
+        arbiter = TrackArbiter(
+            reference=10.0, threshold=np.log(19.0), horizon=50, fused_threshold=fused_threshold
+        )
+        verdicts = [arbiter.step(8.8, 9.5) for _ in range(20)]
+        assert verdicts.index("fused") + 1 == int(np.ceil(frames / step))
+        other = TrackArbiter(
+            reference=10.0, threshold=np.log(19.0), horizon=50, fused_threshold=fused_threshold
+        )
+        assert [other.step(9.5, 8.8) for _ in range(5)][-1] == "shadow"  # 5 x 0.73 >= log 19, as before
+    with pytest.raises(ValueError, match="arbitration_fused_threshold"):
+        AdaptiveParams(arbitration_fused_threshold=0.0)
 
 
 def test_cusum_arbiter_detects_a_late_change_and_never_decides_for_the_fused_track() -> None:
@@ -218,6 +241,50 @@ def test_the_cusum_catches_a_track_that_refinds_the_target_after_the_horizon(mon
         centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
         assert [d.frame for d in tracker.diagnostics if d.switched] == switched, test
         end = switched[0] if switched else 26
+        assert np.abs(centres[1:end, 0] - start[1]).max() < 1.0
+        if switched:
+            assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0
+
+
+def test_the_agreed_reference_is_the_median_of_the_agreed_scores() -> None:
+    assert agreed_reference([3.0, 100.0, 4.0, 5.0, 6.0], first=10.0) == 5.0  # one outlier does not set it
+    assert agreed_reference([], first=10.0) == 10.0
+    assert agreed_reference([-1.0, -2.0, 0.5], first=10.0) == 10.0  # a median <= 0 cannot scale scores
+    arbiter = TrackArbiter(reference=5.0, threshold=np.log(19.0), horizon=15, table=SCORE_LLR_AGREED)
+    arbiter.step(4.75, 4.4)
+    assert arbiter.evidence == pytest.approx(SCORE_LLR_AGREED[9] - SCORE_LLR_AGREED[8])
+    with pytest.raises(ValueError, match="13 bins"):
+        TrackArbiter(reference=5.0, threshold=1.0, horizon=15, table=(0.0, 1.0))
+    with pytest.raises(ValueError, match="score_reference"):
+        AdaptiveParams(score_reference="last")
+    with pytest.raises(ValueError, match="reference_frames"):
+        AdaptiveParams(reference_frames=0)
+
+
+def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(monkeypatch, tmp_path) -> None:
+    """The target scores 10 on frame 1 and then 5 (its appearance has drifted from the template) while
+    both tracks follow it; at frame 12 it jumps 15 px (4.75) and a look-alike stays behind (4.4). Against
+    the first frame's score both are at 0.44-0.475 of it, one bin of g: no evidence either way and none
+    against H_0, so the fused track stays on the look-alike. Against the median of the agreed frames
+    (frames 1-11: 10 and ten 5s, median 5) they are at 0.95 and 0.88, as in the jump test above: the
+    evidence grows by g(0.95) - g(0.88) a frame and the presence by g(0.95), and the tracker is handed
+    over on the frame both pass log 19."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(start, 5.0)] for t in range(2, 12)})
+    world.update({t: [(jumped, 4.75), (start, 4.4)] for t in range(12, 24)})
+    A = np.log(19.0)
+    step, presence = SCORE_LLR_AGREED[9] - SCORE_LLR_AGREED[8], SCORE_LLR_AGREED[9]
+    assert step > 0 and presence > 0  # the calibrated g orders these fractions as the test needs
+    expected = 12 + int(np.ceil(max(A / step, A / presence))) - 1
+    for reference, switched in (("first", []), ("agreed", [expected])):
+        out, tracker = _track(
+            monkeypatch, tmp_path, world, arbitrate=True, frames=24, score_reference=reference
+        )
+        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        assert [d.frame for d in tracker.diagnostics if d.switched] == switched, reference
+        assert tracker.diagnostics[11].pos_ann[1] > 42 + 20  # ANN^SiamFC took the jump at frame 12
+        end = switched[0] if switched else 24
         assert np.abs(centres[1:end, 0] - start[1]).max() < 1.0
         if switched:
             assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0

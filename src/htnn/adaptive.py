@@ -142,6 +142,17 @@ Rule 8: a sequential test between the fused track and ANN^SiamFC's own track (``
     calibrated per bin of 0.1 on ANN^SiamFC's frames of the generated validation split (``SCORE_LLR``).
     H_0 is what keeps a shadow on clutter from taking over a fused track whose own score collapses while
     the target deforms or leaves the view.
+    The reference of the score fractions (``score_reference``). "first": the first frame's peak, as
+    above. A target's own score decays as its appearance drifts from the template (measured on the
+    tuning splits: to 0.3-0.6 of the first frame's within 50 frames), and with a fixed reference a well
+    tracked target then falls in bins of g that say "elsewhere": H_0 is never rejected and the shadow
+    never takes over, however far the evidence of H_S against H_F has gone. "agreed": the median score of
+    the fused track over its last ``reference_frames`` frames where the two tracks agreed (within the
+    bump's reach), frozen when a test starts: the last evidence both trackers shared about what the target
+    scores now; a median so that a few agreed frames on a distractor do not set it. g is then a different
+    function of the fraction and is calibrated for that reference (``SCORE_LLR_AGREED``): on ANN^SiamFC's
+    frames, each frame t scored against the median of the frames [p - K, p) before every test start p
+    within the horizon before t, weighted 1 / (number of such p) so that each frame counts once.
 """
 
 from __future__ import annotations
@@ -171,6 +182,9 @@ __all__ = [
     "SCORE_LLR_EDGES",
     "score_log_likelihood_ratio",
     "score_log_likelihood_ratio_table",
+    "SCORE_LLR_AGREED",
+    "SCORE_REFERENCES",
+    "agreed_reference",
 ]
 
 
@@ -178,6 +192,7 @@ FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
 ALIGN_MODELS = ("translation", "affine")
 SHADOW_MODES = ("always", "on_demand")
 ARBITRATION_TESTS = ("cusum", "sprt")
+SCORE_REFERENCES = ("first", "agreed")
 
 
 def ann_fluctuation(m1: float, m2: float | None, estimator: str = "two_lag") -> float:
@@ -207,6 +222,9 @@ class AdaptiveParams:
         align_min_shift: shifts below this (image pixels) are treated as zero.
         redetect: take a remote ANN peak beyond the CANN's reach when it clearly out-scores the fused
             location (rule 4).
+        redetect_interior: rule 4 takes only a remote ANN peak inside the response map, not on its border:
+            the map covers the positions where the exemplar fits inside the search region, so a maximum on
+            its border is the edge of a slope whose top may lie outside, not a located object.
         jump_ratio: the score factor of rule 4 (scores measured above the response map's median). 1.5 was
             selected on the declared tuning subset of the generated training split (50 sequences; 2.0, the
             first design value, gave +1.0 / +1.2 Pr / SR over ANN^SiamFC there, 1.5 gave +1.6 / +1.3 and no
@@ -240,6 +258,13 @@ class AdaptiveParams:
             they part beyond the CANN's reach.
         arbitration_threshold: A of rule 8, the test's threshold on log-likelihood ratios: log(19), Wald's
             boundary for error rates alpha = beta = 0.05.
+        arbitration_fused_threshold: B, the boundary -B at which Wald's test decides for the fused track;
+            None: B = A (alpha = beta). The two errors are not alike against ANN^SiamFC: deciding for the
+            fused track where the shadow holds the target leaves ANN^SiamFC's track for good, the other
+            error hands the tracker to ANN^SiamFC itself. Wald's boundaries for error rates alpha (wrong
+            hand-over) and beta (wrongly kept fused track) are A = log((1 - beta) / alpha) and
+            B = log((1 - alpha) / beta); alpha = 0.05 and beta = 0.01 give A = 2.99 (log 19 = 2.94 kept)
+            and B = log 95 = 4.55.
         arbitration_horizon: frames a test lives without a decision (rule 8, ``arbitration_test="sprt"``).
         arbitration_test: the form of rule 8's test of H_S against H_F: ``"cusum"`` (Page's CUSUM, run as
             long as the two tracks are apart, so a track that re-finds the target late in a parting is
@@ -248,6 +273,11 @@ class AdaptiveParams:
             beside the fused one from the first frame; a test whenever the two are apart) or
             ``"on_demand"`` (started only where fusion or rule 4 overrules the ANN's choice on the
             fused track's own search region, so the ANN runs twice only then).
+        score_reference: what rule 8's score fractions are taken against: ``"first"`` (the first frame's
+            peak) or ``"agreed"`` (the median score of the fused track over its last ``reference_frames``
+            frames where the two tracks agreed, frozen when a test starts; g then from
+            ``SCORE_LLR_AGREED``).
+        reference_frames: K, the agreed frames the ``"agreed"`` reference is the median of.
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).
@@ -265,6 +295,7 @@ class AdaptiveParams:
     align_min_shift: float = 0.25
     redetect: bool = True
     jump_ratio: float = 1.5
+    redetect_interior: bool = False
     rescale: bool = False
     fluctuation: str = "one_lag"
     photometric: bool = False
@@ -275,9 +306,12 @@ class AdaptiveParams:
     warmup_lam: float | None = 1.0
     arbitrate: bool = True
     arbitration_threshold: float = math.log(19.0)
+    arbitration_fused_threshold: float | None = None
     arbitration_horizon: int = 15
     shadow: str = "always"
     arbitration_test: str = "sprt"
+    score_reference: str = "first"
+    reference_frames: int = 15
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -299,10 +333,20 @@ class AdaptiveParams:
                 "arbitration_threshold must be > 0 and arbitration_horizon >= 1, got "
                 f"{self.arbitration_threshold}, {self.arbitration_horizon}"
             )
+        if self.arbitration_fused_threshold is not None and not self.arbitration_fused_threshold > 0:
+            raise ValueError(
+                f"arbitration_fused_threshold must be > 0, got {self.arbitration_fused_threshold}"
+            )
         if self.arbitration_test not in ARBITRATION_TESTS:
             raise ValueError(
                 f"arbitration_test must be one of {ARBITRATION_TESTS}, got {self.arbitration_test!r}"
             )
+        if self.score_reference not in SCORE_REFERENCES:
+            raise ValueError(
+                f"score_reference must be one of {SCORE_REFERENCES}, got {self.score_reference!r}"
+            )
+        if self.reference_frames < 1:
+            raise ValueError(f"reference_frames must be >= 1, got {self.reference_frames}")
         if self.shadow not in SHADOW_MODES:
             raise ValueError(f"shadow must be one of {SHADOW_MODES}, got {self.shadow!r}")
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
@@ -322,43 +366,76 @@ class AdaptiveParams:
 #: against 1,867 with IoU 0, add-one smoothing (:func:`score_log_likelihood_ratio_table`).
 SCORE_LLR_EDGES = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2)
 SCORE_LLR = (-3.36, -2.99, -2.59, -1.38, -1.28, -0.71, -0.19, 0.83, 1.46, 2.19, 0.66, -0.93, -0.05)
+#: g for ``score_reference="agreed"``: the same bins, fractions of the median score of the K = 15 frames
+#: before a test start, on the same split with ANN^SiamFC (fp32), where those K frames held the target
+#: (median IoU >= 0.5): 6,157 frames with IoU >= 0.5 against 803 with IoU 0, each frame counted once over
+#: the test starts within 15 frames before it (``calibrate_scores.py --reference agreed``).
+SCORE_LLR_AGREED = (-3.36, -2.5, -2.85, -2.43, -1.85, -1.61, -0.99, -0.28, 0.32, 1.7, 1.17, 0.84, 0.33)
 
 
 def score_log_likelihood_ratio_table(
-    on_target: np.ndarray, elsewhere: np.ndarray, edges: tuple[float, ...] = SCORE_LLR_EDGES
+    on_target: np.ndarray,
+    elsewhere: np.ndarray,
+    edges: tuple[float, ...] = SCORE_LLR_EDGES,
+    on_weights: np.ndarray | None = None,
+    elsewhere_weights: np.ndarray | None = None,
 ) -> np.ndarray:
     """Per-bin log p(r | on) / p(r | elsewhere) from two samples of score fractions (add-one smoothing);
-    bins [e_k, e_k+1) and a last one [e_last, inf); values below e_0 count in the first bin."""
+    bins [e_k, e_k+1) and a last one [e_last, inf); values below e_0 count in the first bin. Optional
+    weights count a sample fractionally (one frame scored against several references)."""
     bins = np.r_[np.asarray(edges, float), np.inf]
     counts = []
-    for sample in (on_target, elsewhere):
-        h, _ = np.histogram(np.clip(np.asarray(sample, float), edges[0], None), bins)
+    for sample, weights in ((on_target, on_weights), (elsewhere, elsewhere_weights)):
+        h, _ = np.histogram(np.clip(np.asarray(sample, float), edges[0], None), bins, weights=weights)
         counts.append((h + 1.0) / (h.sum() + len(h)))
     return np.log(counts[0] / counts[1])
 
 
-def score_log_likelihood_ratio(fraction: float) -> float:
+def score_log_likelihood_ratio(fraction: float, table: tuple[float, ...] = SCORE_LLR) -> float:
     """g(r): rule 8's per-frame log-likelihood ratio of "on the target" for a score fraction r."""
     k = int(np.searchsorted(SCORE_LLR_EDGES, fraction, side="right")) - 1
-    return SCORE_LLR[min(max(k, 0), len(SCORE_LLR) - 1)]
+    return table[min(max(k, 0), len(table) - 1)]
+
+
+def agreed_reference(agreed_scores: list[float] | np.ndarray, first: float) -> float:
+    """The ``"agreed"`` reference of rule 8: the median of the fused track's scores on its last agreed
+    frames (the caller keeps the last K), or the first frame's score where there are none or the median
+    is not positive."""
+    if len(agreed_scores) == 0:
+        return first
+    median = float(np.median(np.asarray(agreed_scores, float)))
+    return median if math.isfinite(median) and median > 0 else first
 
 
 class TrackArbiter:
     """The sequential test of rule 8 on the per-frame raw scores of two tracks (module docstring).
 
     ``step(r_shadow, r_fused)`` adds g(r_S) - g(r_F) to the evidence of H_S against H_F and g(r_S) to the
-    CUSUM of H_S against H_0 (neither track on the target); it returns ``"shadow"`` once both reach the
-    threshold, ``"fused"`` once the evidence falls to -threshold or after ``horizon`` frames undecided,
-    else ``None``. With ``cusum=True`` the evidence is Page's CUSUM too (reset at 0): the test never
-    decides for the fused track and runs as long as it is stepped. Scores are taken as fractions of
-    ``reference`` (the first frame's peak).
+    CUSUM of H_S against H_0 (neither track on the target), g read from ``table``; it returns
+    ``"shadow"`` once both reach the threshold, ``"fused"`` once the evidence falls to -fused_threshold
+    (default: -threshold) or after ``horizon`` frames undecided, else ``None``. With ``cusum=True`` the
+    evidence is Page's CUSUM too (reset at 0): the test never decides for the fused track and runs as
+    long as it is stepped. Scores are taken as fractions of ``reference`` (the first frame's peak, or the
+    agreed frames' median: ``score_reference``).
     """
 
-    def __init__(self, reference: float, threshold: float, horizon: int, cusum: bool = False) -> None:
+    def __init__(
+        self,
+        reference: float,
+        threshold: float,
+        horizon: int,
+        cusum: bool = False,
+        table: tuple[float, ...] = SCORE_LLR,
+        fused_threshold: float | None = None,
+    ) -> None:
         if not (math.isfinite(reference) and reference > 0):
             raise ValueError(f"the reference score must be finite and > 0, got {reference}")
+        if len(table) != len(SCORE_LLR_EDGES):
+            raise ValueError(f"the score table needs {len(SCORE_LLR_EDGES)} bins, got {len(table)}")
         self.reference = reference
+        self.table = tuple(table)
         self.threshold = threshold
+        self.fused_threshold = threshold if fused_threshold is None else fused_threshold
         self.horizon = horizon
         self.cusum = cusum
         self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
@@ -366,8 +443,8 @@ class TrackArbiter:
         self.frames = 0
 
     def step(self, r_shadow: float, r_fused: float) -> str | None:
-        g_shadow = score_log_likelihood_ratio(r_shadow / self.reference)
-        self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference)
+        g_shadow = score_log_likelihood_ratio(r_shadow / self.reference, self.table)
+        self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference, self.table)
         if self.cusum:
             self.evidence = max(0.0, self.evidence)
         self.presence = max(0.0, self.presence + g_shadow)
@@ -376,7 +453,7 @@ class TrackArbiter:
             return "shadow"
         if self.cusum:
             return None
-        if self.evidence <= -self.threshold or self.frames >= self.horizon:
+        if self.evidence <= -self.fused_threshold or self.frames >= self.horizon:
             return "fused"
         return None
 
@@ -503,9 +580,13 @@ def accept_remote_peak(
     pos_fused: tuple[int, int],
     reach_sq: float,
     ratio: float,
+    interior: bool = False,
 ) -> bool:
     """Rule 4: True when the ANN peak is beyond the CANN's reach (squared cells) from the fused estimate
-    and out-scores it by ``ratio`` above the map's median."""
+    and out-scores it by ``ratio`` above the map's median (with ``interior``, only a peak off the map's
+    border: a maximum on the border is a slope cut off by the search region, not a located object)."""
+    if interior and (min(pos_ann) == 0 or pos_ann[0] == R.shape[0] - 1 or pos_ann[1] == R.shape[1] - 1):
+        return False
     d = np.subtract(pos_ann, pos_fused).astype(float)
     if float(d @ d) <= reach_sq:
         return False

@@ -19,6 +19,7 @@ differ only in fusion.
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
@@ -28,10 +29,13 @@ import numpy as np
 import torch
 
 from htnn.adaptive import (
+    SCORE_LLR,
+    SCORE_LLR_AGREED,
     AdaptiveLambda,
     AdaptiveParams,
     TrackArbiter,
     accept_remote_peak,
+    agreed_reference,
     global_affine,
     global_shift,
     match_illumination,
@@ -167,6 +171,10 @@ class HybridTracker(Tracker):
         self._score_ref: float | None = None  # rule 8: the first frame's ANN peak score
         adaptive = self.config.adaptive
         self._parted_tested = False  # rule 8, "always": this parting of the two tracks has had its test
+        # rule 8, score_reference="agreed": the fused track's scores on its last frames agreed with the shadow
+        self._agreed: collections.deque[float] = collections.deque(
+            maxlen=adaptive.reference_frames if adaptive is not None else 1
+        )
         if adaptive is not None and adaptive.arbitrate and adaptive.shadow == "always":
             self._shadow = self.branch.fork()  # ANN^SiamFC itself, run beside the fused track
         self.adaptive_lambda = (
@@ -269,7 +277,7 @@ class HybridTracker(Tracker):
                 reach_sq = w_ann_sq + 2 * a_cells**2
                 alternative = loc if tuple(loc) != tuple(pos_ann) else None
                 if cfg.adaptive.redetect and accept_remote_peak(
-                    ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio
+                    ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio, cfg.adaptive.redetect_interior
                 ):
                     loc = pos_ann
                 else:
@@ -283,11 +291,13 @@ class HybridTracker(Tracker):
             if self._score_ref is None:
                 self._score_ref = float(ann.R[pos_ann])
             bump_sq = 2 * (cfg.cann.a * n / (2 * np.pi)) ** 2  # the bump's reach (Eq. remote_peak_pull)
+            untested = self._shadow is None  # "on_demand": no test lives at the start of this frame
             if cfg.adaptive.shadow == "always":
                 if self._score_ref > 0:
                     # the shadow is ANN^SiamFC's own track; a test runs while the two are apart
                     if not self._apart(loc, ann, bump_sq):
                         self._arbiter, self._parted_tested = None, False
+                        self._agreed.append(float(ann.R[tuple(loc)]))
                     elif self._arbiter is None and not self._parted_tested:  # a CUSUM is never "fused"
                         self._arbiter = self._new_arbiter()
                     if self._arbiter is not None:
@@ -312,6 +322,8 @@ class HybridTracker(Tracker):
                     switched = True
                 elif verdict == "fused" or met:
                     self._shadow = self._arbiter = None
+            if cfg.adaptive.shadow == "on_demand" and untested and self._shadow is None:
+                self._agreed.append(float(ann.R[tuple(loc)]))  # no parting on this frame
 
         if switched:
             box = self._hand_over()
@@ -362,11 +374,14 @@ class HybridTracker(Tracker):
 
     def _new_arbiter(self) -> TrackArbiter:
         a = self.config.adaptive
+        agreed = a.score_reference == "agreed"
         return TrackArbiter(
-            self._score_ref,
+            agreed_reference(list(self._agreed), self._score_ref) if agreed else self._score_ref,
             a.arbitration_threshold,
             a.arbitration_horizon,
             cusum=a.arbitration_test == "cusum",
+            table=SCORE_LLR_AGREED if agreed else SCORE_LLR,
+            fused_threshold=a.arbitration_fused_threshold,
         )
 
     def _hand_over(self) -> np.ndarray:
@@ -377,6 +392,7 @@ class HybridTracker(Tracker):
         else:
             self.branch, self._shadow = self._shadow, None
         self._arbiter = None
+        self._agreed.clear()  # those scores were the track just rejected
         self._velocity = np.zeros(2)
         if self.cann is not None:
             self.U = self.cann.bump(1).numpy()

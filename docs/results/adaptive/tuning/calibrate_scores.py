@@ -1,12 +1,17 @@
-"""Calibrate rule 8's score model (htnn.adaptive.SCORE_LLR) on a generated split.
+"""Calibrate rule 8's score model (htnn.adaptive.SCORE_LLR, SCORE_LLR_AGREED) on a generated split.
 
-Runs ANN^SiamFC over every sequence, records each frame's raw peak score as a fraction of the first
-tracked frame's and the IoU of its box with the ground truth, and prints the per-bin log-likelihood
-ratio log p(r | IoU >= 0.5) / p(r | IoU = 0). The frames are cached as JSON lines, so a second call only
-recomputes the table.
+Runs ANN^SiamFC over every sequence, records each frame's raw peak score and the IoU of its box with the
+ground truth, and prints the per-bin log-likelihood ratio log p(r | IoU >= 0.5) / p(r | IoU = 0) of the
+score fraction r. ``--reference first``: r against the first tracked frame's score (SCORE_LLR).
+``--reference agreed``: r against the median score of the K frames before a test start p, for every p
+within the horizon before the frame (p >= 1) whose K frames held the target (median IoU >= 0.5: the
+test asks which of two tracks holds the target they shared), each frame weighted 1 / (number of such p)
+(SCORE_LLR_AGREED; ``htnn.adaptive``, rule 8). The frames are cached as JSON lines, so a second call
+only recomputes the table.
 
     python docs/results/adaptive/tuning/calibrate_scores.py --root /tmp/gen_val200 --subset val \\
-        --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth --cache /tmp/calib_val.jsonl
+        --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth \\
+        --cache /tmp/calib_val.jsonl [--reference agreed --reference-frames 15 --horizon 15]
 """
 
 from __future__ import annotations
@@ -60,25 +65,48 @@ def main() -> None:
     parser.add_argument("--weights", required=True)
     parser.add_argument("--cache", required=True, type=Path)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--reference", choices=("first", "agreed"), default="first")
+    parser.add_argument("--reference-frames", type=int, default=15, help="K of the agreed reference")
+    parser.add_argument("--horizon", type=int, default=15, help="test starts considered before a frame")
     _ARGS = parser.parse_args()
     if not _ARGS.cache.exists():
         names = load_dataset("got10k", _ARGS.root, subset=_ARGS.subset).names
         with mp.get_context("fork").Pool(_ARGS.workers) as pool, _ARGS.cache.open("w") as f:
             for result in tqdm(pool.imap_unordered(_track, names), total=len(names), desc="siamfc"):
                 f.write(json.dumps(result) + "\n")
-    on, off = [], []
+    on, off, on_w, off_w = [], [], [], []
     for line in _ARGS.cache.read_text().splitlines():
         _, rows = json.loads(line)
-        reference = rows[0][0]
-        for score, iou in rows:
-            if iou is not None and iou >= 0.5:
-                on.append(score / reference)
-            elif iou == 0.0:
-                off.append(score / reference)
-    table = score_log_likelihood_ratio_table(np.array(on), np.array(off))
-    print(f"{len(on)} frames with IoU >= 0.5, {len(off)} with IoU 0")
+        scores = np.array([score for score, _ in rows], float)
+        ious = np.array([-1.0 if iou is None else iou for _, iou in rows])  # unlabelled: not on the target
+        for t, (score, iou) in enumerate(rows):
+            if iou is None or 0.0 < iou < 0.5:
+                continue
+            if _ARGS.reference == "first":
+                references = [scores[0]]
+            else:  # a test started at p in (t - horizon, t], against the median of the K frames before p
+                references = []
+                for p in range(max(1, t - _ARGS.horizon + 1), t + 1):
+                    window = slice(max(0, p - _ARGS.reference_frames), p)
+                    if np.median(ious[window]) >= 0.5 and np.median(scores[window]) > 0:
+                        references.append(np.median(scores[window]))  # the shared frames held the target
+                if not references:
+                    continue
+            fractions = [score / r for r in references]
+            weights = [1.0 / len(fractions)] * len(fractions)
+            (on if iou >= 0.5 else off).extend(fractions)
+            (on_w if iou >= 0.5 else off_w).extend(weights)
+    table = score_log_likelihood_ratio_table(
+        np.array(on), np.array(off), on_weights=np.array(on_w), elsewhere_weights=np.array(off_w)
+    )
+    print(
+        f"{sum(on_w):.0f} frames with IoU >= 0.5, {sum(off_w):.0f} with IoU 0 ({_ARGS.reference} reference)"
+    )
     print("SCORE_LLR_EDGES =", SCORE_LLR_EDGES)
-    print("SCORE_LLR =", tuple(round(float(v), 2) for v in table))
+    print(
+        "SCORE_LLR_AGREED =" if _ARGS.reference == "agreed" else "SCORE_LLR =",
+        tuple(round(float(v), 2) for v in table),
+    )
 
 
 if __name__ == "__main__":
