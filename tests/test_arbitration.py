@@ -82,6 +82,18 @@ def test_asymmetric_boundaries_follow_walds_error_rates() -> None:
         AdaptiveParams(arbitration_fused_threshold=0.0)
 
 
+def test_without_the_presence_test_the_evidence_alone_hands_over() -> None:
+    """The shadow merely less unlikely than a collapsing fused track (0.35 vs 0.05 of the reference): the
+    evidence gains g(0.35) - g(0.05) = 1.98 a frame, the presence nothing. With H_0 required the shadow is
+    never handed the tracker (the first test); without it, on the frame the evidence passes log 19."""
+    A = np.log(19.0)
+    step = score_log_likelihood_ratio(0.35) - score_log_likelihood_ratio(0.05)
+    arbiter = TrackArbiter(reference=10.0, threshold=A, horizon=15, require_presence=False)
+    verdicts = [arbiter.step(3.5, 0.5) for _ in range(5)]
+    assert verdicts.index("shadow") + 1 == int(np.ceil(A / step)) == 2
+    assert arbiter.presence == 0.0
+
+
 def test_cusum_arbiter_detects_a_late_change_and_never_decides_for_the_fused_track() -> None:
     """Page's form: 20 frames where neither track is favoured (both 0.65 of the reference), then the shadow
     finds the target (0.95) while the fused track holds a look-alike (0.88). Wald's test ends at its

@@ -265,6 +265,9 @@ class AdaptiveParams:
             hand-over) and beta (wrongly kept fused track) are A = log((1 - beta) / alpha) and
             B = log((1 - alpha) / beta); alpha = 0.05 and beta = 0.01 give A = 2.99 (log 19 = 2.94 kept)
             and B = log 95 = 4.55.
+        arbitration_presence: hand over only once H_0 (neither track on the target) is rejected too. False:
+            on the evidence of H_S against H_F alone: where H_0 holds, the shadow's track is no worse a
+            choice than the fused one against ANN^SiamFC, which is that track.
         arbitration_horizon: frames a test lives without a decision (rule 8, ``arbitration_test="sprt"``).
         arbitration_test: the form of rule 8's test of H_S against H_F: ``"cusum"`` (Page's CUSUM, run as
             long as the two tracks are apart, so a track that re-finds the target late in a parting is
@@ -307,6 +310,7 @@ class AdaptiveParams:
     arbitrate: bool = True
     arbitration_threshold: float = math.log(19.0)
     arbitration_fused_threshold: float | None = None
+    arbitration_presence: bool = True
     arbitration_horizon: int = 15
     shadow: str = "always"
     arbitration_test: str = "sprt"
@@ -427,6 +431,7 @@ class TrackArbiter:
         cusum: bool = False,
         table: tuple[float, ...] = SCORE_LLR,
         fused_threshold: float | None = None,
+        require_presence: bool = True,
     ) -> None:
         if not (math.isfinite(reference) and reference > 0):
             raise ValueError(f"the reference score must be finite and > 0, got {reference}")
@@ -436,6 +441,7 @@ class TrackArbiter:
         self.table = tuple(table)
         self.threshold = threshold
         self.fused_threshold = threshold if fused_threshold is None else fused_threshold
+        self.require_presence = require_presence
         self.horizon = horizon
         self.cusum = cusum
         self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
@@ -449,7 +455,7 @@ class TrackArbiter:
             self.evidence = max(0.0, self.evidence)
         self.presence = max(0.0, self.presence + g_shadow)
         self.frames += 1
-        if self.evidence >= self.threshold and self.presence >= self.threshold:
+        if self.evidence >= self.threshold and (self.presence >= self.threshold or not self.require_presence):
             return "shadow"
         if self.cusum:
             return None

@@ -382,6 +382,7 @@ class HybridTracker(Tracker):
             cusum=a.arbitration_test == "cusum",
             table=SCORE_LLR_AGREED if agreed else SCORE_LLR,
             fused_threshold=a.arbitration_fused_threshold,
+            require_presence=a.arbitration_presence,
         )
 
     def _hand_over(self) -> np.ndarray:
