@@ -273,14 +273,17 @@ def test_the_agreed_reference_is_the_median_of_the_agreed_scores() -> None:
         AdaptiveParams(reference_frames=0)
 
 
-def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(monkeypatch, tmp_path) -> None:
+@pytest.mark.parametrize(("shadow", "first_step"), [("always", 12), ("on_demand", 13)])
+def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(
+    monkeypatch, tmp_path, shadow: str, first_step: int
+) -> None:
     """The target scores 10 on frame 1 and then 5 (its appearance has drifted from the template) while
     both tracks follow it; at frame 12 it jumps 15 px (4.75) and a look-alike stays behind (4.4). Against
     the first frame's score both are at 0.44-0.475 of it, one bin of g: no evidence either way and none
     against H_0, so the fused track stays on the look-alike. Against the median of the agreed frames
     (frames 1-11: 10 and ten 5s, median 5) they are at 0.95 and 0.88, as in the jump test above: the
     evidence grows by g(0.95) - g(0.88) a frame and the presence by g(0.95), and the tracker is handed
-    over on the frame both pass log 19."""
+    over on the frame both pass log 19 (``"on_demand"`` starts the shadow at frame 12, tests it from 13)."""
     start, jumped = (59.5, 79.5), (59.5, 94.5)
     world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
     world.update({t: [(start, 5.0)] for t in range(2, 12)})
@@ -288,10 +291,10 @@ def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(monkeyp
     A = np.log(19.0)
     step, presence = SCORE_LLR_AGREED[9] - SCORE_LLR_AGREED[8], SCORE_LLR_AGREED[9]
     assert step > 0 and presence > 0  # the calibrated g orders these fractions as the test needs
-    expected = 12 + int(np.ceil(max(A / step, A / presence))) - 1
+    expected = first_step + int(np.ceil(max(A / step, A / presence))) - 1
     for reference, switched in (("first", []), ("agreed", [expected])):
         out, tracker = _track(
-            monkeypatch, tmp_path, world, arbitrate=True, frames=24, score_reference=reference
+            monkeypatch, tmp_path, world, arbitrate=True, shadow=shadow, frames=24, score_reference=reference
         )
         centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
         assert [d.frame for d in tracker.diagnostics if d.switched] == switched, reference
