@@ -152,7 +152,9 @@ Rule 8: a sequential test between the fused track and ANN^SiamFC's own track (``
     scores now; a median so that a few agreed frames on a distractor do not set it. g is then a different
     function of the fraction and is calibrated for that reference (``SCORE_LLR_AGREED``): on ANN^SiamFC's
     frames, each frame t scored against the median of the frames [p - K, p) before every test start p
-    within the horizon before t, weighted 1 / (number of such p) so that each frame counts once.
+    within the horizon before t whose K frames held the target (median IoU >= 0.5), weighted
+    1 / (number of such p) so that each frame counts once. Measured worse than "first" (the agreed
+    frames include occlusions, whose low scores make clutter look like the target): off.
 """
 
 from __future__ import annotations

@@ -79,17 +79,20 @@ def main() -> None:
         _, rows = json.loads(line)
         scores = np.array([score for score, _ in rows], float)
         ious = np.array([-1.0 if iou is None else iou for _, iou in rows])  # unlabelled: not on the target
+        start_reference = [None]  # per test start p >= 1: the median of the K frames before p, if usable
+        for p in range(1, len(rows)):
+            window = slice(max(0, p - _ARGS.reference_frames), p)
+            median = np.median(scores[window])
+            held = np.median(ious[window]) >= 0.5  # the shared frames held the target
+            start_reference.append(median if held and median > 0 else None)
         for t, (score, iou) in enumerate(rows):
             if iou is None or 0.0 < iou < 0.5:
                 continue
             if _ARGS.reference == "first":
                 references = [scores[0]]
             else:  # a test started at p in (t - horizon, t], against the median of the K frames before p
-                references = []
-                for p in range(max(1, t - _ARGS.horizon + 1), t + 1):
-                    window = slice(max(0, p - _ARGS.reference_frames), p)
-                    if np.median(ious[window]) >= 0.5 and np.median(scores[window]) > 0:
-                        references.append(np.median(scores[window]))  # the shared frames held the target
+                starts = range(max(1, t - _ARGS.horizon + 1), t + 1)
+                references = [start_reference[p] for p in starts if start_reference[p] is not None]
                 if not references:
                     continue
             fractions = [score / r for r in references]
