@@ -329,3 +329,38 @@ def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
         tracker.update(frame)
         shadow_boxes.append(tracker._shadow.box)
     assert np.allclose(np.array(shadow_boxes), expected, atol=1e-9)
+
+
+def test_rule_9_takes_ann_siamfc_size_only_while_the_tracks_agree(tmp_path: Path) -> None:
+    """``share_size``: a shadow whose size was set 10 % larger crops larger regions; after the next frame
+    the fused tracker has the shadow's size where the two centres agree, and where the shadow sits beyond
+    the bump's reach it keeps the size it gets without the rule."""
+    rng = np.random.default_rng(6)
+    scene = rng.integers(0, 255, (140, 220, 3), dtype=np.uint8)
+    patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
+    frames = []
+    for t in range(2):
+        im = scene.copy()
+        im[50 + 2 * t : 74 + 2 * t, 60 + 5 * t : 84 + 5 * t] = patch
+        frames.append(im)
+    box = np.array([61.0, 51.0, 24.0, 24.0])
+    torch.manual_seed(0)
+    weights = tmp_path / "random.pth"
+    torch.save(SiamNet().state_dict(), weights)
+
+    def after_one_frame(share: bool, shadow_offset: float) -> tuple[np.ndarray, np.ndarray]:
+        tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", share_size=share)
+        tracker.init(frames[0], box)
+        shadow = tracker._shadow
+        shadow.target_sz = shadow.target_sz * 1.1
+        shadow.z_sz, shadow.x_sz = shadow.z_sz * 1.1, shadow.x_sz * 1.1
+        shadow.center = shadow.center + np.array([0.0, shadow_offset])
+        tracker.update(frames[1])
+        return tracker.branch.target_sz.copy(), shadow.target_sz.copy()
+
+    own, shadow_size = after_one_frame(share=False, shadow_offset=0.0)
+    assert not np.allclose(own, shadow_size)  # the rule has something to change
+    shared, shadow_size = after_one_frame(share=True, shadow_offset=0.0)
+    assert np.array_equal(shared, shadow_size)
+    far, _ = after_one_frame(share=True, shadow_offset=60.0)  # 60 px: far beyond the bump's reach
+    assert np.array_equal(far, own)

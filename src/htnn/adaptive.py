@@ -155,6 +155,17 @@ Rule 8: a sequential test between the fused track and ANN^SiamFC's own track (``
     within the horizon before t whose K frames held the target (median IoU >= 0.5), weighted
     1 / (number of such p) so that each frame counts once. Measured worse than "first" (the agreed
     frames include occlusions, whose low scores make clutter look like the target): off.
+
+Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The shared state space of the
+    two branches is the target's position; its size is not fused at all, it is the ANN's scale search
+    (three scales, Eq. scale_select) on the tracker's own crops. Two trackers whose centres differ by a
+    pixel crop different regions, and where the scale search is near a tie the chosen scales differ; the
+    damped size update integrates those choices, so the sizes random-walk apart with nothing to choose
+    between them (diagnosed on Surfer, a reported sequence, fp32: on frame 331 the fused box is 25 x 28
+    against ANN^SiamFC's 31 x 35, ground truth 42 x 42, centres 5-7 px from the truth for both; -9.8 SR
+    at -0.3 Pr over the sequence). While the tracks agree the fused tracker takes the shadow's size after
+    each frame, so against ANN^SiamFC the two differ by position only, which is what fusion is about;
+    apart, each keeps its own (a size from another region would be wrong for this one).
 """
 
 from __future__ import annotations
@@ -283,6 +294,9 @@ class AdaptiveParams:
             frames where the two tracks agreed, frozen when a test starts; g then from
             ``SCORE_LLR_AGREED``).
         reference_frames: K, the agreed frames the ``"agreed"`` reference is the median of.
+        share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
+            bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
+            each frame. No effect without an always-on shadow.
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).
@@ -318,6 +332,7 @@ class AdaptiveParams:
     arbitration_test: str = "sprt"
     score_reference: str = "first"
     reference_frames: int = 15
+    share_size: bool = False
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:

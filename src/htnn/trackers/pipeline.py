@@ -332,6 +332,8 @@ class HybridTracker(Tracker):
             score_final = float(ann.R[tuple(loc)])
             before = self.branch.center.copy()
             box = self.branch.apply(loc, ann)
+            if cfg.adaptive is not None and cfg.adaptive.share_size and self._shadow is not None:
+                box = self._share_size(bump_sq=2 * (cfg.cann.a * n / (2 * np.pi)) ** 2, frame=ann)
             if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
                 own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
                 self._velocity += (own - self._velocity) / cfg.adaptive.velocity_memory  # EMA, memory >= 1
@@ -371,6 +373,14 @@ class HybridTracker(Tracker):
         tracker (reach in grid cells, compared in image pixels)."""
         gap = self._shadow.center - (self.branch.center + self.branch.cell_to_displacement(loc, ann))
         return float(gap @ gap) > reach_sq_cells * self.branch.cell_size(ann) ** 2
+
+    def _share_size(self, bump_sq: float, frame: AnnFrame) -> np.ndarray:
+        """Rule 9: where the shadow's centre is within the bump's reach of the fused one, take its size."""
+        gap = self._shadow.center - self.branch.center
+        if float(gap @ gap) <= bump_sq * self.branch.cell_size(frame) ** 2:
+            self.branch.target_sz = self._shadow.target_sz.copy()
+            self.branch.z_sz, self.branch.x_sz = self._shadow.z_sz, self._shadow.x_sz
+        return self.branch.box
 
     def _new_arbiter(self) -> TrackArbiter:
         a = self.config.adaptive

@@ -1,0 +1,138 @@
+"""ANN^SiamFC, htnn_adaptive and its ``arbitration_presence=false`` variant in one pass per sequence.
+
+Three trackers for little more than the price of one (fp32 on an AVX2-only CPU makes a 200-sequence run of
+each cost 20-40 minutes):
+
+- ANN^SiamFC is the default tracker's shadow (rule 8, ``shadow="always"``), which reproduces the
+  ``siamfc`` tracker box for box (tests/test_pipeline.py); its box is read after every frame.
+- The variant hands over on the evidence of H_S against H_F alone. Up to the first frame where the
+  default's test has that evidence at or above A without handing over (the presence CUSUM below A), the
+  two trackers take the same decisions on the same inputs, so their boxes are identical; only sequences
+  with such a frame are run again with the variant.
+
+Writes ``per_sequence.csv`` in ``htnn eval``'s layout (trackers ``siamfc``, ``htnn_adaptive``,
+``htnn_adaptive_nopresence``; boxes rounded to the runner's 3 decimals, the first frame not scored on
+GOT-10k: as ``htnn eval``), so
+``htnn compare OUT --tracker ... --baseline siamfc`` reads it. Every finished sequence is kept as a JSON
+line in ``OUT/sequences.jsonl`` (boxes of all three, the frame of divergence), so an interrupted run
+resumes where it stopped.
+
+    python docs/results/adaptive/tuning/screen_presence.py --root /tmp/gen_val200 --dataset-opt subset=val \\
+        --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth --out /tmp/screen_val
+    python docs/results/adaptive/tuning/screen_presence.py --dataset dev --root ../shared/data --stride 3 ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from htnn.evaluation.metrics import evaluate_sequence
+from htnn.evaluation.runner import DatasetSpec, absent_mask, parse_assignments
+from htnn.trackers.registry import build_tracker
+
+TRACKERS = ("siamfc", "htnn_adaptive", "htnn_adaptive_nopresence")
+_ARGS: argparse.Namespace | None = None
+_DATASET: DatasetSpec | None = None
+
+
+def first_divergence(evidence: list[float | None], switched: list[bool], threshold: float) -> int | None:
+    """Index of the first frame where the default's evidence of H_S against H_F reached ``threshold``
+    without a hand-over (so the presence CUSUM held it back), or None."""
+    for i, (e, s) in enumerate(zip(evidence, switched, strict=True)):
+        if e is not None and e >= threshold and not s:
+            return i
+    return None
+
+
+def _track(name: str) -> dict:
+    torch.set_num_threads(1)  # as `htnn eval --workers 2`
+    seq = _DATASET.sequence(name)
+    tracker = build_tracker("htnn_adaptive", weights=_ARGS.weights, record=True)
+    if tracker.config.adaptive.shadow != "always":
+        raise SystemExit("the default htnn_adaptive must run its shadow always for this screen")
+    tracker.init(seq.frame(0), seq.init_box)
+    default, shadow = [np.asarray(seq.init_box, float)], [np.asarray(seq.init_box, float)]
+    for i in range(1, len(seq)):
+        default.append(np.asarray(tracker.update(seq.frame(i)), float))
+        shadow.append(np.asarray(tracker._shadow.box, float))
+    diags = tracker.diagnostics
+    diverged = first_divergence(
+        [d.evidence for d in diags],
+        [d.switched for d in diags],
+        tracker.config.adaptive.arbitration_threshold,
+    )
+    variant = default
+    if diverged is not None:
+        other = build_tracker("htnn_adaptive", weights=_ARGS.weights, arbitration_presence=False)
+        variant, _ = other.track(iter(seq), seq.init_box)
+    return {
+        "name": name,
+        "diverged_frame": None if diverged is None else diags[diverged].frame,
+        "boxes": {
+            t: np.asarray(b).tolist() for t, b in zip(TRACKERS, (shadow, default, variant), strict=True)
+        },
+    }
+
+
+def main() -> None:
+    global _ARGS, _DATASET
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dataset", default="got10k")
+    parser.add_argument("--root", required=True)
+    parser.add_argument("--dataset-opt", action="append", default=[], help="KEY=VALUE, as `htnn eval`")
+    parser.add_argument("--stride", type=int, default=1)
+    parser.add_argument("--weights", required=True)
+    parser.add_argument("--out", required=True, type=Path)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--sequences", help="comma-separated names (default: all)")
+    _ARGS = parser.parse_args()
+    _DATASET = DatasetSpec(_ARGS.dataset, _ARGS.root, parse_assignments(_ARGS.dataset_opt), _ARGS.stride)
+    names = _ARGS.sequences.split(",") if _ARGS.sequences else _DATASET.names()
+    skip_first = "got" in _ARGS.dataset.lower().replace("-", "")  # as `htnn eval` (SPEC section 9)
+    _ARGS.out.mkdir(parents=True, exist_ok=True)
+    cache = _ARGS.out / "sequences.jsonl"
+    done = {}
+    if cache.exists():
+        for line in cache.read_text().splitlines():
+            if line.strip():
+                row = json.loads(line)
+                done[row["name"]] = row
+    todo = [n for n in names if n not in done]
+    with mp.get_context("fork").Pool(_ARGS.workers) as pool, cache.open("a") as f:
+        for row in tqdm(pool.imap_unordered(_track, todo), total=len(todo), desc="screen"):
+            f.write(json.dumps(row) + "\n")
+            f.flush()
+            done[row["name"]] = row
+    rows = []
+    for tracker in TRACKERS:
+        for name in names:
+            seq = _DATASET.sequence(name)
+            boxes = np.round(np.asarray(done[name]["boxes"][tracker]), 3)
+            m = evaluate_sequence(
+                boxes, np.asarray(seq.boxes, float), absent=absent_mask(seq), skip_first=skip_first
+            )
+            rows.append([tracker, name, m.frames, m.precision, m.success_rate, m.auc, m.vne, m.vse, ""])
+    with open(_ARGS.out / "per_sequence.csv", "w", newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["tracker", "sequence", "frames", "precision", "success_rate", "auc", "vne", "vse", "fps"])
+        w.writerows(rows)
+    diverged = sorted(n for n in names if done[n]["diverged_frame"] is not None)
+    print(
+        f"{len(diverged)} of {len(names)} sequences diverge without the presence test: {','.join(diverged)}"
+    )
+    for tracker in TRACKERS:
+        pr = np.mean([r[3] for r in rows if r[0] == tracker]) * 100
+        sr = np.mean([r[4] for r in rows if r[0] == tracker]) * 100
+        print(f"{tracker:26s} Pr {pr:5.1f}  SR {sr:5.1f}")
+
+
+if __name__ == "__main__":
+    main()
