@@ -165,7 +165,10 @@ Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The share
     against ANN^SiamFC's 31 x 35, ground truth 42 x 42, centres 5-7 px from the truth for both; -9.8 SR
     at -0.3 Pr over the sequence). While the tracks agree the fused tracker takes the shadow's size after
     each frame, so against ANN^SiamFC the two differ by position only, which is what fusion is about;
-    apart, each keeps its own (a size from another region would be wrong for this one).
+    apart, each keeps its own (a size from another region would be wrong for this one). Measured worse
+    on the generated validation split (fp32: -0.4 / -0.3 Pr / SR against the default, 27 of 200 sequences
+    changed, 13 lower and 4 higher in Pr; box for box ANN^SiamFC's on 170 sequences against the
+    default's 165): off.
 """
 
 from __future__ import annotations
@@ -296,7 +299,7 @@ class AdaptiveParams:
         reference_frames: K, the agreed frames the ``"agreed"`` reference is the median of.
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
-            each frame. No effect without an always-on shadow.
+            each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.
         rescale: pick the scale at the fused location (rule 5). Off: on the declared tuning subset of the
             generated training split it cost 1.5 Pr / 1.3 SR points against leaving it off
             (``docs/results/adaptive/README.md``).

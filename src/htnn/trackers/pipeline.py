@@ -290,7 +290,7 @@ class HybridTracker(Tracker):
         if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
             if self._score_ref is None:
                 self._score_ref = float(ann.R[pos_ann])
-            bump_sq = 2 * (cfg.cann.a * n / (2 * np.pi)) ** 2  # the bump's reach (Eq. remote_peak_pull)
+            bump_sq = self._bump_reach_sq()
             untested = self._shadow is None  # "on_demand": no test lives at the start of this frame
             if cfg.adaptive.shadow == "always":
                 if self._score_ref > 0:
@@ -333,7 +333,7 @@ class HybridTracker(Tracker):
             before = self.branch.center.copy()
             box = self.branch.apply(loc, ann)
             if cfg.adaptive is not None and cfg.adaptive.share_size and self._shadow is not None:
-                box = self._share_size(bump_sq=2 * (cfg.cann.a * n / (2 * np.pi)) ** 2, frame=ann)
+                box = self._share_size(ann)
             if cfg.adaptive is not None and cfg.adaptive.velocity_transport:
                 own = self.branch.center - before - (np.asarray(camera) if camera is not None else 0.0)
                 self._velocity += (own - self._velocity) / cfg.adaptive.velocity_memory  # EMA, memory >= 1
@@ -368,16 +368,20 @@ class HybridTracker(Tracker):
             )
         return box
 
-    def _apart(self, loc: tuple[int, int], ann: AnnFrame, reach_sq_cells: float) -> bool:
+    def _apart(self, loc: tuple[float, float], ann: AnnFrame, reach_sq_cells: float) -> bool:
         """Rule 8: the shadow's centre lies beyond the reach from where the fused choice ``loc`` puts the
         tracker (reach in grid cells, compared in image pixels)."""
         gap = self._shadow.center - (self.branch.center + self.branch.cell_to_displacement(loc, ann))
         return float(gap @ gap) > reach_sq_cells * self.branch.cell_size(ann) ** 2
 
-    def _share_size(self, bump_sq: float, frame: AnnFrame) -> np.ndarray:
+    def _bump_reach_sq(self) -> float:
+        """The bump's reach sqrt(2) a (Eq. remote_peak_pull), squared, in grid cells."""
+        return 2 * (self.config.cann.a * self.branch.n / (2 * np.pi)) ** 2
+
+    def _share_size(self, frame: AnnFrame) -> np.ndarray:
         """Rule 9: where the shadow's centre is within the bump's reach of the fused one, take its size."""
-        gap = self._shadow.center - self.branch.center
-        if float(gap @ gap) <= bump_sq * self.branch.cell_size(frame) ** 2:
+        centre_cell = ((self.branch.n - 1) / 2.0,) * 2  # the fused track where it now is
+        if not self._apart(centre_cell, frame, self._bump_reach_sq()):
             self.branch.target_sz = self._shadow.target_sz.copy()
             self.branch.z_sz, self.branch.x_sz = self._shadow.z_sz, self._shadow.x_sz
         return self.branch.box
