@@ -305,21 +305,28 @@ def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(
             assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0
 
 
-def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
-    """With ``shadow="always"`` the shadow track reproduces the ``siamfc`` tracker box for box (random
-    weights on a textured scene, so the two trackers do part)."""
+def _textured_scene_with_random_weights(
+    tmp_path: Path, n_frames: int
+) -> tuple[list[np.ndarray], np.ndarray, Path]:
+    """A random texture with a patch moving (2, 5) px per frame, its first box, and a random SiamNet."""
     rng = np.random.default_rng(6)
     scene = rng.integers(0, 255, (140, 220, 3), dtype=np.uint8)
     patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
     frames = []
-    for t in range(10):
+    for t in range(n_frames):
         im = scene.copy()
         im[50 + 2 * t : 74 + 2 * t, 60 + 5 * t : 84 + 5 * t] = patch
         frames.append(im)
-    box = np.array([61.0, 51.0, 24.0, 24.0])
     torch.manual_seed(0)
     weights = tmp_path / "random.pth"
     torch.save(SiamNet().state_dict(), weights)
+    return frames, np.array([61.0, 51.0, 24.0, 24.0]), weights
+
+
+def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
+    """With ``shadow="always"`` the shadow track reproduces the ``siamfc`` tracker box for box (random
+    weights on a textured scene, so the two trackers do part)."""
+    frames, box, weights = _textured_scene_with_random_weights(tmp_path, 10)
     siamfc = build_tracker("siamfc", weights=weights, precision="fp32")
     expected, _ = siamfc.track(frames, box)
     tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", shadow="always")
@@ -335,18 +342,7 @@ def test_rule_9_takes_ann_siamfc_size_only_while_the_tracks_agree(tmp_path: Path
     """``share_size``: a shadow whose size was set 10 % larger crops larger regions; after the next frame
     the fused tracker has the shadow's size where the two centres agree, and where the shadow sits beyond
     the bump's reach it keeps the size it gets without the rule."""
-    rng = np.random.default_rng(6)
-    scene = rng.integers(0, 255, (140, 220, 3), dtype=np.uint8)
-    patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
-    frames = []
-    for t in range(2):
-        im = scene.copy()
-        im[50 + 2 * t : 74 + 2 * t, 60 + 5 * t : 84 + 5 * t] = patch
-        frames.append(im)
-    box = np.array([61.0, 51.0, 24.0, 24.0])
-    torch.manual_seed(0)
-    weights = tmp_path / "random.pth"
-    torch.save(SiamNet().state_dict(), weights)
+    frames, box, weights = _textured_scene_with_random_weights(tmp_path, 2)
 
     def after_one_frame(share: bool, shadow_offset: float) -> tuple[np.ndarray, np.ndarray]:
         tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", share_size=share)
