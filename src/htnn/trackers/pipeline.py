@@ -273,8 +273,7 @@ class HybridTracker(Tracker):
             S_H = estimation_fusion(ann.S_A, S_C, lam)
             loc = _argmax2d(S_H)
             if cfg.adaptive is not None:
-                a_cells = cfg.cann.a * n / (2 * np.pi)
-                reach_sq = w_ann_sq + 2 * a_cells**2
+                reach_sq = w_ann_sq + self._bump_reach_sq()  # sqrt(w_A^2 + 2 a^2) cells (rule 4)
                 alternative = loc if tuple(loc) != tuple(pos_ann) else None
                 if cfg.adaptive.redetect and accept_remote_peak(
                     ann.R, pos_ann, loc, reach_sq, cfg.adaptive.jump_ratio, cfg.adaptive.redetect_interior
