@@ -180,6 +180,19 @@ def _track(
     return out, tracker
 
 
+def _track_both(monkeypatch, tmp_path: Path, world, frames: int = 12, **params):
+    """As ``_track`` with rule 8, frame by frame: the boxes reported, the fused track's and ANN^SiamFC's."""
+    _, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, frames=1, **params)
+    images, first = _static_frames(frames), np.array([69.0, 49.0, 24.0, 24.0])
+    tracker.init(images[0], first)
+    reported, own, shadow = [first], [first], [first]
+    for image in images[1:]:
+        reported.append(tracker.update(image))
+        own.append(tracker.branch.box)
+        shadow.append(tracker._shadow.box)
+    return np.array(reported), np.array(own), np.array(shadow), tracker
+
+
 @pytest.mark.parametrize(("shadow", "first_step"), [("always", 2), ("on_demand", 3)])
 def test_the_shadow_track_takes_over_when_the_target_jumped_beyond_the_cann(
     monkeypatch, tmp_path, shadow: str, first_step: int
@@ -360,3 +373,80 @@ def test_rule_9_takes_ann_siamfc_size_only_while_the_tracks_agree(tmp_path: Path
     assert np.array_equal(shared, shadow_size)
     far, _ = after_one_frame(share=True, shadow_offset=60.0)  # 60 px: far beyond the bump's reach
     assert np.array_equal(far, own)
+
+
+def test_an_undecided_test_hands_over_on_its_evidence_only_when_told_to() -> None:
+    """``undecided``: the shadow merely less unlikely than a collapsing fused track (0.35 vs 0.05), so the
+    evidence passes log 19 while H_0 is never rejected. "fused" ends the test at the horizon for the fused
+    track; "evidence" hands over there, as a truncated test decides by its statistic. A test whose
+    evidence stays below A (0.95 vs 0.88 for two frames: 1.46) is "fused" either way."""
+    A = np.log(19.0)
+    for undecided, last in (("fused", "fused"), ("evidence", "shadow")):
+        arbiter = TrackArbiter(reference=10.0, threshold=A, horizon=6, undecided=undecided)
+        assert [arbiter.step(3.5, 0.5) for _ in range(6)] == [None] * 5 + [last]
+        assert arbiter.undecided_verdict() == last
+        weak = TrackArbiter(reference=10.0, threshold=A, horizon=2, undecided=undecided)
+        assert [weak.step(9.5, 8.8) for _ in range(2)] == [None, "fused"]
+    with pytest.raises(ValueError, match="undecided"):
+        TrackArbiter(reference=10.0, threshold=A, horizon=6, undecided="shadow")
+    with pytest.raises(ValueError, match="arbitration_undecided"):
+        AdaptiveParams(arbitration_undecided="always")
+
+
+@pytest.mark.parametrize(("undecided", "switched"), [("fused", []), ("evidence", [16])])
+def test_the_horizon_hands_a_dim_but_likelier_shadow_over_only_when_told_to(
+    monkeypatch, tmp_path, undecided: str, switched: list[int]
+) -> None:
+    """The target jumps 15 px at frame 2 and is dim there (3.05, 0.305 of the first frame's score); the
+    look-alike the fused track holds scores 2.8 (0.28). ANN^SiamFC follows the jump, the fused track
+    (memory only) does not: the evidence gains g(0.305) - g(0.28) = 1.21 a frame, the presence nothing
+    (g(0.305) < 0). The test lives frames 2-16 (horizon 15): by default the fused track goes on; with
+    ``arbitration_undecided="evidence"`` the tracker is handed over on frame 16 and follows the target."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 20)})
+    out, tracker = _track(monkeypatch, tmp_path, world, True, frames=20, arbitration_undecided=undecided)
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    assert [d.frame for d in tracker.diagnostics if d.switched] == switched
+    evidence = [d.evidence for d in tracker.diagnostics if d.evidence is not None]
+    step = score_log_likelihood_ratio(0.305) - score_log_likelihood_ratio(0.28)
+    assert step == pytest.approx(SCORE_LLR[3] - SCORE_LLR[2]) and SCORE_LLR[3] < 0
+    assert evidence == pytest.approx([step * k for k in range(1, 16)])
+    end = switched[0] if switched else 20
+    assert np.abs(centres[1:end, 0] - start[1]).max() < 1.0
+    if switched:
+        assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0
+
+
+def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch, tmp_path) -> None:
+    """``report="likelier"``. (a) The jump of the hand-over test above: the test's evidence for the shadow
+    is positive from frame 2 (0.73), so from frame 2 the box reported is ANN^SiamFC's, on the target,
+    four frames before the hand-over (frame 6); the fused track itself is the same as without the rule.
+    (b) The look-alike out-scores the target (10.6 against 9.5) 15 px away: ANN^SiamFC takes it, the
+    fused track stays; g(1.06) - g(0.95) = -1.53 a frame favours the fused track, so its box is reported,
+    box for box the default's, and the test decides for it on frame 3."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="likelier")
+    assert np.array_equal(own, plain)  # the tracks are untouched: only the report changes
+    assert np.array_equal(out[2:6], shadow[2:6])
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    assert [d.frame for d in tracker.diagnostics if d.switched] == [6]
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 3, 4, 5]
+    assert np.abs(centres[:2, 0] - start[1]).max() < 1.0
+    assert np.abs(centres[2:, 0] - jumped[1]).max() < 1.0  # the shadow's box from frame 2 on
+    assert np.array_equal(out[6:], plain[6:]) and np.array_equal(out[:2], plain[:2])
+    assert np.abs(plain[2:6, 0] + (plain[2:6, 2] - 1) / 2 - 1 - start[1]).max() < 1.0  # default: behind
+
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
+    out, own, _, tracker = _track_both(monkeypatch, tmp_path, world, report="likelier")
+    assert tracker.diagnostics[1].pos_ann[1] > 42 + 20  # ANN^SiamFC took the look-alike
+    assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06]
+    assert not any(d.reported_shadow or d.switched for d in tracker.diagnostics)
+    assert np.array_equal(out, plain) and np.array_equal(own, plain)
+    with pytest.raises(ValueError, match="report"):
+        AdaptiveParams(report="shadow")

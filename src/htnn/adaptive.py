@@ -169,6 +169,24 @@ Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The share
     on the generated validation split (fp32: -0.4 / -0.3 Pr / SR against the default, 27 of 200 sequences
     changed, 13 lower and 4 higher in Pr; box for box ANN^SiamFC's on 170 sequences against the
     default's 165): off.
+    Rule 8 ending undecided (``arbitration_undecided``). Wald's test of H_S against H_F may pass A while
+    H_0 is never rejected (a shadow merely less unlikely than a collapsing fused track); at the horizon, or
+    where the two tracks meet again, the test then ends for the fused track. ``"evidence"`` decides such a
+    test as a truncated SPRT does, by its statistic: H_F rejected, the shadow takes over. Measured on the
+    14 tuning sequences where it can act (the default's evidence at A without a hand-over): 4 change,
+    -8.6 Pr / +3.6 SR points summed over them (Synth_Val_000022, the occlusion case H_0 is there for,
+    -6.1 Pr): off.
+
+Rule 10: report the likelier track while the two are apart (``report``).
+    Rule 8 commits: a hand-over restarts the CANN on the shadow, and deciding for the fused track ends the
+    test for this parting, so both need Wald's boundaries. The box the tracker reports on a frame commits
+    to nothing, and can follow the test's posterior frame by frame: with equal priors for H_S and H_F at
+    the parting (the onsets are unbiased; rule 1's warm-up prior) and the test's own model (frames
+    independent, g per frame), P(H_S | scores) > P(H_F | scores) exactly when the evidence sum g(r_S) -
+    g(r_F) since the parting is above 0. ``"likelier"`` reports ANN^SiamFC's box on the frames where the
+    two tracks are apart and that evidence (the live test's, or the last one of this parting's ended
+    test) is positive, the fused track's box everywhere else; both tracks go on as they are. Under H_0
+    neither report is right, so the choice costs nothing there.
 """
 
 from __future__ import annotations
@@ -208,6 +226,8 @@ FLUCTUATION_ESTIMATORS = ("two_lag", "one_lag")
 ALIGN_MODELS = ("translation", "affine")
 SHADOW_MODES = ("always", "on_demand")
 ARBITRATION_TESTS = ("cusum", "sprt")
+UNDECIDED_VERDICTS = ("fused", "evidence")
+REPORTS = ("fused", "likelier")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -285,6 +305,10 @@ class AdaptiveParams:
             on the evidence of H_S against H_F alone: where H_0 holds, the shadow's track is no worse a
             choice than the fused one against ANN^SiamFC, which is that track.
         arbitration_horizon: frames a test lives without a decision (rule 8, ``arbitration_test="sprt"``).
+        arbitration_undecided: what a test that ends undecided (the horizon, or the two tracks meeting
+            again within the bump's reach) decides: ``"fused"`` keeps the fused track; ``"evidence"`` hands
+            over where the evidence of H_S against H_F has reached A by then (H_F rejected, H_0 not: the
+            truncated test's choice between the two tracks, as a truncated SPRT decides by its statistic).
         arbitration_test: the form of rule 8's test of H_S against H_F: ``"cusum"`` (Page's CUSUM, run as
             long as the two tracks are apart, so a track that re-finds the target late in a parting is
             still detected) or ``"sprt"`` (Wald's test, once per parting, ended at -A or the horizon).
@@ -297,6 +321,9 @@ class AdaptiveParams:
             frames where the two tracks agreed, frozen when a test starts; g then from
             ``SCORE_LLR_AGREED``).
         reference_frames: K, the agreed frames the ``"agreed"`` reference is the median of.
+        report: rule 10: which track's box the tracker reports while the two tracks of rule 8 are apart:
+            ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
+            on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged).
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
             each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.
@@ -331,11 +358,13 @@ class AdaptiveParams:
     arbitration_fused_threshold: float | None = None
     arbitration_presence: bool = True
     arbitration_horizon: int = 15
+    arbitration_undecided: str = "fused"
     shadow: str = "always"
     arbitration_test: str = "sprt"
     score_reference: str = "first"
     reference_frames: int = 15
     share_size: bool = False
+    report: str = "fused"
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -365,6 +394,13 @@ class AdaptiveParams:
             raise ValueError(
                 f"arbitration_test must be one of {ARBITRATION_TESTS}, got {self.arbitration_test!r}"
             )
+        if self.arbitration_undecided not in UNDECIDED_VERDICTS:
+            raise ValueError(
+                f"arbitration_undecided must be one of {UNDECIDED_VERDICTS}, "
+                f"got {self.arbitration_undecided!r}"
+            )
+        if self.report not in REPORTS:
+            raise ValueError(f"report must be one of {REPORTS}, got {self.report!r}")
         if self.score_reference not in SCORE_REFERENCES:
             raise ValueError(
                 f"score_reference must be one of {SCORE_REFERENCES}, got {self.score_reference!r}"
@@ -437,10 +473,11 @@ class TrackArbiter:
     ``step(r_shadow, r_fused)`` adds g(r_S) - g(r_F) to the evidence of H_S against H_F and g(r_S) to the
     CUSUM of H_S against H_0 (neither track on the target), g read from ``table``; it returns
     ``"shadow"`` once both reach the threshold, ``"fused"`` once the evidence falls to -fused_threshold
-    (default: -threshold) or after ``horizon`` frames undecided, else ``None``. With ``cusum=True`` the
-    evidence is Page's CUSUM too (reset at 0): the test never decides for the fused track and runs as
-    long as it is stepped. Scores are taken as fractions of ``reference`` (the first frame's peak, or the
-    agreed frames' median: ``score_reference``).
+    (default: -threshold) or after ``horizon`` frames undecided (there ``"shadow"`` with
+    ``undecided="evidence"`` where the evidence has reached the threshold), else ``None``. With
+    ``cusum=True`` the evidence is Page's CUSUM too (reset at 0): the test never decides for the fused
+    track and runs as long as it is stepped. Scores are taken as fractions of ``reference`` (the first
+    frame's peak, or the agreed frames' median: ``score_reference``).
     """
 
     def __init__(
@@ -452,6 +489,7 @@ class TrackArbiter:
         table: tuple[float, ...] = SCORE_LLR,
         fused_threshold: float | None = None,
         require_presence: bool = True,
+        undecided: str = "fused",
     ) -> None:
         if not (math.isfinite(reference) and reference > 0):
             raise ValueError(f"the reference score must be finite and > 0, got {reference}")
@@ -462,6 +500,9 @@ class TrackArbiter:
         self.threshold = threshold
         self.fused_threshold = threshold if fused_threshold is None else fused_threshold
         self.require_presence = require_presence
+        if undecided not in UNDECIDED_VERDICTS:
+            raise ValueError(f"undecided must be one of {UNDECIDED_VERDICTS}, got {undecided!r}")
+        self.undecided = undecided
         self.horizon = horizon
         self.cusum = cusum
         self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
@@ -479,9 +520,17 @@ class TrackArbiter:
             return "shadow"
         if self.cusum:
             return None
-        if self.evidence <= -self.fused_threshold or self.frames >= self.horizon:
+        if self.evidence <= -self.fused_threshold:
             return "fused"
+        if self.frames >= self.horizon:
+            return self.undecided_verdict()
         return None
+
+    def undecided_verdict(self) -> str:
+        """The decision of a test ended without reaching a boundary (the horizon, or the tracks meeting)."""
+        if self.undecided == "evidence" and self.evidence >= self.threshold:
+            return "shadow"
+        return "fused"
 
 
 # --- rule 5: the scale at the fused location --------------------------------------------------------

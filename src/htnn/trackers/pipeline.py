@@ -127,6 +127,7 @@ class FrameDiagnostics:
     score_final: float | None = None
     evidence: float | None = None  # rule 8: the running test statistic while a shadow track lives
     switched: bool = False  # rule 8: the tracker was handed to the shadow track on this frame
+    reported_shadow: bool = False  # rule 10: the box reported is ANN^SiamFC's, not the fused track's
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -171,6 +172,7 @@ class HybridTracker(Tracker):
         self._score_ref: float | None = None  # rule 8: the first frame's ANN peak score
         adaptive = self.config.adaptive
         self._parted_tested = False  # rule 8, "always": this parting of the two tracks has had its test
+        self._parting_evidence: float | None = None  # rule 10: the last evidence of this parting's test
         # rule 8, score_reference="agreed": the fused track's scores on its last frames agreed with the shadow
         self._agreed: collections.deque[float] = collections.deque(
             maxlen=adaptive.reference_frames if adaptive is not None else 1
@@ -285,7 +287,7 @@ class HybridTracker(Tracker):
                 # the grid (and so the displacement) stays the chosen scale's; only the size follows
                 ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
 
-        evidence, switched = None, False
+        evidence, switched, parted = None, False, False
         if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
             if self._score_ref is None:
                 self._score_ref = float(ann.R[pos_ann])
@@ -294,14 +296,18 @@ class HybridTracker(Tracker):
             if cfg.adaptive.shadow == "always":
                 if self._score_ref > 0:
                     # the shadow is ANN^SiamFC's own track; a test runs while the two are apart
-                    if not self._apart(loc, ann, bump_sq):
+                    parted = self._apart(loc, ann, bump_sq)
+                    if not parted:
+                        if self._arbiter is not None and self._arbiter.undecided_verdict() == "shadow":
+                            switched = True  # the tracks met again with H_F rejected
                         self._arbiter, self._parted_tested = None, False
+                        self._parting_evidence = None
                         self._agreed.append(float(ann.R[tuple(loc)]))
                     elif self._arbiter is None and not self._parted_tested:  # a CUSUM is never "fused"
                         self._arbiter = self._new_arbiter()
                     if self._arbiter is not None:
                         verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
-                        evidence = self._arbiter.evidence
+                        evidence = self._parting_evidence = self._arbiter.evidence
                         if verdict == "shadow":
                             switched = True
                         if verdict == "fused":
@@ -317,7 +323,7 @@ class HybridTracker(Tracker):
                 verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
                 evidence = self._arbiter.evidence
                 met = not self._apart(loc, ann, bump_sq)
-                if verdict == "shadow":
+                if verdict == "shadow" or (met and self._arbiter.undecided_verdict() == "shadow"):
                     switched = True
                 elif verdict == "fused" or met:
                     self._shadow = self._arbiter = None
@@ -341,6 +347,16 @@ class HybridTracker(Tracker):
                 shift = np.array([[loc[0] - centre, loc[1] - centre]])
                 self.U = self.cann.carry(self.U, shift)
 
+        reported_shadow = bool(
+            parted
+            and not switched
+            and cfg.adaptive.report == "likelier"
+            and self._parting_evidence is not None
+            and self._parting_evidence > 0.0
+        )
+        if reported_shadow:  # rule 10: H_S the likelier on this parting's evidence so far
+            box = self._shadow.box.copy()
+
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
             self.diagnostics.append(
@@ -363,6 +379,7 @@ class HybridTracker(Tracker):
                     camera_shift=camera,
                     evidence=evidence,
                     switched=switched,
+                    reported_shadow=reported_shadow,
                 )
             )
         return box
@@ -396,6 +413,7 @@ class HybridTracker(Tracker):
             table=SCORE_LLR_AGREED if agreed else SCORE_LLR,
             fused_threshold=a.arbitration_fused_threshold,
             require_presence=a.arbitration_presence,
+            undecided=a.arbitration_undecided,
         )
 
     def _hand_over(self) -> np.ndarray:
@@ -403,6 +421,7 @@ class HybridTracker(Tracker):
         if self.config.adaptive.shadow == "always":
             self.branch = self._shadow.fork()  # ANN^SiamFC's track goes on beside it
             self._parted_tested = False
+            self._parting_evidence = None
         else:
             self.branch, self._shadow = self._shadow, None
         self._arbiter = None
