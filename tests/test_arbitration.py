@@ -418,6 +418,29 @@ def test_the_horizon_hands_a_dim_but_likelier_shadow_over_only_when_told_to(
         assert np.abs(centres[end:, 0] - jumped[1]).max() < 1.0
 
 
+@pytest.mark.parametrize("shadow", ["always", "on_demand"])
+def test_tracks_that_meet_again_after_h_f_was_rejected_hand_over_only_when_told_to(
+    monkeypatch, tmp_path, shadow: str
+) -> None:
+    """The dim jump above (1.21 of evidence a frame, no presence) for frames 2-5, then the target is back
+    where the fused track is and nothing is left where ANN^SiamFC went: ANN^SiamFC jumps back on frame 6
+    and the two tracks meet. The evidence is past log 19 by then (4 or 3 frames: 4.84 or 3.63), so with
+    ``arbitration_undecided="evidence"`` the meeting ends the test with a hand-over on frame 6; by default
+    it ends it for the fused track."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 6)})
+    world.update({t: [(start, 3.05)] for t in range(6, 12)})
+    for undecided, switched in (("fused", []), ("evidence", [6])):
+        out, tracker = _track(
+            monkeypatch, tmp_path, world, True, shadow=shadow, arbitration_undecided=undecided
+        )
+        assert [d.frame for d in tracker.diagnostics if d.switched] == switched, undecided
+        assert max(d.evidence for d in tracker.diagnostics if d.evidence is not None) > np.log(19.0)
+        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        assert np.abs(centres[6:, 0] - start[1]).max() < 1.0  # both tracks are back on the target
+
+
 def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch, tmp_path) -> None:
     """``report="likelier"``. (a) The jump of the hand-over test above: the test's evidence for the shadow
     is positive from frame 2 (0.73), so from frame 2 the box reported is ANN^SiamFC's, on the target,
