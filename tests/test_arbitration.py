@@ -473,3 +473,33 @@ def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch,
     assert np.array_equal(out, plain) and np.array_equal(own, plain)
     with pytest.raises(ValueError, match="report"):
         AdaptiveParams(report="shadow")
+
+
+@pytest.mark.parametrize(("retest", "switched"), [(False, []), (True, [9])])
+def test_a_jump_of_ann_siamfc_after_a_decided_test_is_tested_again_only_when_told_to(
+    monkeypatch, tmp_path, retest: bool, switched: list[int]
+) -> None:
+    """Frames 2-4: a look-alike out-scores the target 15 px away (10.6 against 9.5): ANN^SiamFC takes it,
+    the fused track stays, and the test decides for the fused track on frame 3 (-1.53 a frame, as above).
+    From frame 5 the look-alike is gone, the target is 17.5 px beyond where it was (9.5) and clutter that
+    scores 8.8 is left where the fused track is: ANN^SiamFC jumps onto the target (29 cells, beyond the
+    bump's reach), the fused track, whose region does not reach it, stays on the clutter. The two never
+    met, so by default the parting is not tested again; with ``retest_on_jump`` the jump starts a new test,
+    g(0.95) - g(0.88) = 0.73 a frame, and the tracker is handed over on its fifth frame, frame 9."""
+    start, look_alike, target = (59.5, 79.5), (59.5, 94.5), (59.5, 112.0)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(look_alike, 10.6), (start, 9.5)] for t in range(2, 5)})
+    world.update({t: [(target, 9.5), (start, 8.8)] for t in range(5, 12)})
+    out, tracker = _track(monkeypatch, tmp_path, world, True, retest_on_jump=retest)
+    assert [d.frame for d in tracker.diagnostics if d.switched] == switched
+    assert [round(d.evidence, 2) for d in tracker.diagnostics[1:3]] == [-1.53, -3.06]
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    assert np.abs(centres[1:9, 0] - start[1]).max() < 1.0
+    if switched:
+        step = SCORE_LLR[9] - SCORE_LLR[8]
+        assert [d.evidence for d in tracker.diagnostics[4:9]] == pytest.approx(
+            [step * k for k in range(1, 6)]
+        )
+        assert np.abs(centres[9:, 0] - target[1]).max() < 1.0
+    else:
+        assert np.abs(centres[9:, 0] - start[1]).max() < 1.0

@@ -173,9 +173,13 @@ Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The share
     H_0 is never rejected (a shadow merely less unlikely than a collapsing fused track); at the horizon, or
     where the two tracks meet again, the test then ends for the fused track. ``"evidence"`` decides such a
     test as a truncated SPRT does, by its statistic: H_F rejected, the shadow takes over. Measured on the
-    14 tuning sequences where it can act (the default's evidence at A without a hand-over): 4 change,
-    -8.6 Pr / +3.6 SR points summed over them (Synth_Val_000022, the occlusion case H_0 is there for,
-    -6.1 Pr): off.
+    four tuning splits (660 sequences): 7 change, -10.0 Pr / -0.9 SR points summed over them: off.
+    A re-test after a jump (``retest_on_jump``). A test that ended for the fused track was about the pair
+    of objects the two tracks were on; where ANN^SiamFC's track then jumps beyond the bump's reach in one
+    frame (its own peak farther than sqrt(2) a cells from its grid centre: a re-detection), it is on
+    another object and the parting is tested again. Without it, a re-acquisition by ANN^SiamFC after a
+    rejected look-alike is never tested while the two stay apart (diagnosed on Synth_Val_000019 of the long
+    validation split: -13.5 Pr against ANN^SiamFC, 71.6 / 69.7 with the re-test, ANN^SiamFC 77.4 / 76.1).
 
 Rule 10: report the likelier track while the two are apart (``report``).
     Rule 8 commits: a hand-over restarts the CANN on the shadow, and deciding for the fused track ends the
@@ -186,7 +190,10 @@ Rule 10: report the likelier track while the two are apart (``report``).
     g(r_F) since the parting is above 0. ``"likelier"`` reports ANN^SiamFC's box on the frames where the
     two tracks are apart and that evidence (the live test's, or the last one of this parting's ended
     test) is positive, the fused track's box everywhere else; both tracks go on as they are. Under H_0
-    neither report is right, so the choice costs nothing there.
+    neither report is right, so the choice costs nothing there. Measured on the four tuning splits: -0.17
+    / +0.07 Pr / SR against the default (the sum of the splits' mean differences; 46 of 660 sequences
+    change, 36 of them to ANN^SiamFC's Pr): the sign of the evidence early in a parting is not reliable
+    enough to choose a box by: off.
 """
 
 from __future__ import annotations
@@ -321,6 +328,9 @@ class AdaptiveParams:
             frames where the two tracks agreed, frozen when a test starts; g then from
             ``SCORE_LLR_AGREED``).
         reference_frames: K, the agreed frames the ``"agreed"`` reference is the median of.
+        retest_on_jump: rule 8 (``shadow="always"``): a test that ended for the fused track covers the pair
+            of objects the two tracks were on; where ANN^SiamFC's track then jumps beyond the bump's reach in
+            one frame (a re-detection: it is on another object), the parting is tested again.
         report: rule 10: which track's box the tracker reports while the two tracks of rule 8 are apart:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged).
@@ -365,6 +375,7 @@ class AdaptiveParams:
     reference_frames: int = 15
     share_size: bool = False
     report: str = "fused"
+    retest_on_jump: bool = False
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:

@@ -202,6 +202,10 @@ class HybridTracker(Tracker):
             s_loc = _argmax2d(s_ann.S_A)
             self._shadow.apply(s_loc, s_ann)
             shadow_score = float(s_ann.R[s_loc])
+            if cfg.adaptive.retest_on_jump and self._parted_tested:
+                # a jump beyond the bump's reach puts the shadow on another object: a new parting
+                jump = np.subtract(s_loc, (self._shadow.n - 1) / 2.0)  # cells of the shadow's own grid
+                self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
 
         M = I_ext = U_np = S_C = S_H = None
         pos_cann = None
