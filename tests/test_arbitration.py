@@ -129,6 +129,7 @@ def test_fork_copies_the_state_and_shares_the_template() -> None:
 # --- a constructed world: response maps made analytically from where each branch looks ---------------
 
 SIGMA_CELLS = 6.0
+FIRST_BOX = np.array([69.0, 49.0, 24.0, 24.0])  # centre (row 60.5 - 1, col 80.5 - 1) in 0-based pixels
 
 
 def _world_respond(objects_by_frame: dict[int, list[tuple[tuple[float, float], float]]]):
@@ -175,17 +176,16 @@ def _track(
         redetect=False, adapt_lambda=False, velocity_transport=False, arbitrate=arbitrate, shadow=shadow,
         **params,
     )  # fmt: skip
-    box = np.array([69.0, 49.0, 24.0, 24.0])  # centre (row 60.5 - 1, col 80.5 - 1) in 0-based pixels
-    out, _ = tracker.track(_static_frames(frames), box)
+    out, _ = tracker.track(_static_frames(frames), FIRST_BOX)
     return out, tracker
 
 
 def _track_both(monkeypatch, tmp_path: Path, world, frames: int = 12, **params):
     """As ``_track`` with rule 8, frame by frame: the boxes reported, the fused track's and ANN^SiamFC's."""
     _, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, frames=1, **params)
-    images, first = _static_frames(frames), np.array([69.0, 49.0, 24.0, 24.0])
-    tracker.init(images[0], first)
-    reported, own, shadow = [first], [first], [first]
+    images = _static_frames(frames)
+    tracker.init(images[0], FIRST_BOX)
+    reported, own, shadow = [FIRST_BOX], [FIRST_BOX], [FIRST_BOX]
     for image in images[1:]:
         reported.append(tracker.update(image))
         own.append(tracker.branch.box)
