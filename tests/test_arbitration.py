@@ -163,26 +163,31 @@ def _static_frames(count: int) -> list[np.ndarray]:
     return frames
 
 
-def _track(
-    monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", frames: int = 12, **params
-):
+def _world_tracker(monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", **params):
+    """htnn_adaptive (random weights) seeing ``world`` through the stand-in response."""
     monkeypatch.setattr(SiamFCBranch, "respond", _world_respond(world))
     torch.manual_seed(0)
     weights = tmp_path / "random.pth"
     torch.save(SiamNet().state_dict(), weights)
-    tracker = build_tracker(
+    return build_tracker(
         "htnn_adaptive", weights=weights, record=True, precision="fp32",
         nu_A=0.0, nu_M=0.0, nu_AM=0.0,  # a CANN with memory only: the fused track cannot follow a jump
         redetect=False, adapt_lambda=False, velocity_transport=False, arbitrate=arbitrate, shadow=shadow,
         **params,
     )  # fmt: skip
+
+
+def _track(
+    monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", frames: int = 12, **params
+):
+    tracker = _world_tracker(monkeypatch, tmp_path, world, arbitrate, shadow, **params)
     out, _ = tracker.track(_static_frames(frames), FIRST_BOX)
     return out, tracker
 
 
 def _track_both(monkeypatch, tmp_path: Path, world, frames: int = 12, **params):
     """As ``_track`` with rule 8, frame by frame: the boxes reported, the fused track's and ANN^SiamFC's."""
-    _, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, frames=1, **params)
+    tracker = _world_tracker(monkeypatch, tmp_path, world, arbitrate=True, **params)
     images = _static_frames(frames)
     tracker.init(images[0], FIRST_BOX)
     reported, own, shadow = [FIRST_BOX], [FIRST_BOX], [FIRST_BOX]
