@@ -155,6 +155,17 @@ Rule 8: a sequential test between the fused track and ANN^SiamFC's own track (``
     within the horizon before t whose K frames held the target (median IoU >= 0.5), weighted
     1 / (number of such p) so that each frame counts once. Measured worse than "first" (the agreed
     frames include occlusions, whose low scores make clutter look like the target): off.
+    Rule 8 ending undecided (``arbitration_undecided``). Wald's test of H_S against H_F may pass A while
+    H_0 is never rejected (a shadow merely less unlikely than a collapsing fused track); at the horizon, or
+    where the two tracks meet again, the test then ends for the fused track. ``"evidence"`` decides such a
+    test as a truncated SPRT does, by its statistic: H_F rejected, the shadow takes over. Measured on the
+    four tuning splits (660 sequences): 7 change, -10.0 Pr / -0.9 SR points summed over them: off.
+    A re-test after a jump (``retest_on_jump``). A test that ended for the fused track was about the pair
+    of objects the two tracks were on; where ANN^SiamFC's track then jumps beyond the bump's reach in one
+    frame (its own peak farther than sqrt(2) a cells from its grid centre: a re-detection), it is on
+    another object and the parting is tested again. Without it, a re-acquisition by ANN^SiamFC after a
+    rejected look-alike is never tested while the two stay apart (diagnosed on Synth_Val_000019 of the long
+    validation split: -13.5 Pr against ANN^SiamFC, 71.6 / 69.7 with the re-test, ANN^SiamFC 77.4 / 76.1).
 
 Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The shared state space of the
     two branches is the target's position; its size is not fused at all, it is the ANN's scale search
@@ -169,17 +180,6 @@ Rule 9: ANN^SiamFC's size while the two tracks agree (``share_size``). The share
     on the generated validation split (fp32: -0.4 / -0.3 Pr / SR against the default, 27 of 200 sequences
     changed, 13 lower and 4 higher in Pr; box for box ANN^SiamFC's on 170 sequences against the
     default's 165): off.
-    Rule 8 ending undecided (``arbitration_undecided``). Wald's test of H_S against H_F may pass A while
-    H_0 is never rejected (a shadow merely less unlikely than a collapsing fused track); at the horizon, or
-    where the two tracks meet again, the test then ends for the fused track. ``"evidence"`` decides such a
-    test as a truncated SPRT does, by its statistic: H_F rejected, the shadow takes over. Measured on the
-    four tuning splits (660 sequences): 7 change, -10.0 Pr / -0.9 SR points summed over them: off.
-    A re-test after a jump (``retest_on_jump``). A test that ended for the fused track was about the pair
-    of objects the two tracks were on; where ANN^SiamFC's track then jumps beyond the bump's reach in one
-    frame (its own peak farther than sqrt(2) a cells from its grid centre: a re-detection), it is on
-    another object and the parting is tested again. Without it, a re-acquisition by ANN^SiamFC after a
-    rejected look-alike is never tested while the two stay apart (diagnosed on Synth_Val_000019 of the long
-    validation split: -13.5 Pr against ANN^SiamFC, 71.6 / 69.7 with the re-test, ANN^SiamFC 77.4 / 76.1).
 
 Rule 10: report the likelier track while the two are apart (``report``).
     Rule 8 commits: a hand-over restarts the CANN on the shadow, and deciding for the fused track ends the
