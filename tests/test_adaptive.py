@@ -17,6 +17,7 @@ from htnn.adaptive import (
     global_shift,
     map_weight_from_estimate_weight,
     match_illumination,
+    motion_reliability,
     optimal_estimate_weight,
     peak_width_sq,
     scale_at,
@@ -330,3 +331,44 @@ def test_affine_alignment_cancels_a_zooming_camera() -> None:
     assert refined and np.allclose(still, [[1, 0, 0], [0, 1, 0]], atol=1e-3)
     with pytest.raises(ValueError, match="align_model"):
         AdaptiveParams(align_model="homography")
+
+
+def test_motion_reliability_is_the_share_above_chance_on_the_trace() -> None:
+    """Rule 11: w = (rho - rho_0) / (1 - rho_0), rho the motion mass on the trace box, rho_0 its share."""
+    M = np.zeros((20, 30))
+    M[8:12, 10:15] = 0.7  # all the motion inside the trace box rows 7..12, cols 9..15
+    assert motion_reliability(M, (9.5, 12.0), (2.5, 3.0)) == pytest.approx((1.0, 1.0))
+    w, rho = motion_reliability(np.full((20, 30), 0.3), (9.5, 12.0), (2.5, 3.0))
+    assert w == pytest.approx(0.0, abs=1e-12) and rho == pytest.approx(6 * 7 / 600)  # chance level
+    # a background pedestal b under a target of mass T: rho = (|Omega| b + T) / (N b + T)
+    b, T = 0.05, 20 * 0.7
+    w, rho = motion_reliability(M + b, (9.5, 12.0), (2.5, 3.0))
+    rho_expected = (42 * b + T) / (600 * b + T)
+    assert rho == pytest.approx(rho_expected)
+    assert w == pytest.approx((rho_expected - 42 / 600) / (1 - 42 / 600))
+    # the box is clipped to the map: at the corner only 3 x 3 cells remain
+    corner = np.zeros((20, 30))
+    corner[0, 0] = 1.0
+    corner[19, 29] = 1.0
+    w, rho = motion_reliability(corner, (0.0, 0.0), (2.0, 2.0))
+    assert rho == 0.5 and w == pytest.approx((0.5 - 9 / 600) / (1 - 9 / 600))
+    assert motion_reliability(np.zeros((5, 5)), (2.0, 2.0), (1.0, 1.0)) == (1.0, 1.0)  # no motion at all
+    assert motion_reliability(np.ones((5, 5)), (2.0, 2.0), (9.0, 9.0))[0] == 1.0  # the trace is the map
+    assert motion_reliability(M, (40.0, 60.0), (2.0, 2.0)) == (0.0, 0.0)  # the trace lies off the map
+    # cells outside the image (M = 0 by construction) count in neither share: the left half here
+    valid = np.zeros((20, 30), bool)
+    valid[:, 15:] = True
+    half_map = np.where(valid, 0.3, 0.0)
+    w, rho = motion_reliability(half_map, (9.5, 16.0), (2.5, 1.0), valid)
+    assert w == pytest.approx(0.0, abs=1e-12) and rho == pytest.approx(6 * 3 / 300)
+    with pytest.raises(ValueError, match="valid mask"):
+        motion_reliability(M, (9.5, 12.0), (2.5, 3.0), valid[:, :10])
+    # through a smoothing filter the references are the filtered trace and the filtered valid cells
+    blur = lambda m: cv2.GaussianBlur(m, (0, 0), 2.0, borderType=cv2.BORDER_CONSTANT)  # noqa: E731
+    box = np.zeros((20, 30), np.float32)
+    box[7:13, 9:16] = 1.0  # the trace of centre (9.5, 12), half (2.5, 3)
+    clean = 0.4 * blur(box)  # the target's motion alone, smoothed: spreads beyond the box
+    assert motion_reliability(clean, (9.5, 12.0), (2.5, 3.0))[0] < 0.9  # unsmoothed references: too low
+    assert motion_reliability(clean, (9.5, 12.0), (2.5, 3.0), smooth=blur)[0] == pytest.approx(1.0)
+    flat = blur(np.full((20, 30), 0.2, np.float32))
+    assert motion_reliability(flat, (9.5, 12.0), (2.5, 3.0), smooth=blur)[0] == pytest.approx(0.0, abs=1e-6)

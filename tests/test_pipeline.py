@@ -290,3 +290,34 @@ def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: P
             assert late[:, 1] == pytest.approx(7.0, abs=1.5 * cell)
         else:
             assert np.abs(late[:, 1]).max() <= 2 * cell
+
+
+def test_motion_weight_follows_where_the_motion_is(tmp_path: Path) -> None:
+    """Rule 11 inside the tracker: a patch moving 4 px per frame over a static scene is the only motion, so
+    the motion terms keep nearly their paper weight; under a 6 px/frame pan that rule 3 is not allowed to
+    remove, M lights up the whole crop and they get little; with rule 3 the pan cancels and they get more."""
+    rng = np.random.default_rng(5)
+    world = cv2.GaussianBlur(rng.uniform(0, 255, (160, 400, 3)).astype(np.float32), (0, 0), 2)
+    world = 255 * (world - world.min()) / (world.max() - world.min())  # full-contrast texture
+    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
+    box = np.array([61.0, 59.0, 24.0, 24.0])
+    weights = {}
+    for pan, align in ((0, True), (6, False), (6, True)):
+        images = []
+        for t in range(6):
+            im = world[10:150, 20 + pan * t : 280 + pan * t].copy()
+            im[58:82, 60 + 4 * t : 84 + 4 * t] = patch
+            images.append(np.ascontiguousarray(im).astype(np.uint8))
+        tracker = build_tracker(
+            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
+            motion_weight=True, align_motion=align,
+        )  # fmt: skip
+        out, _ = tracker.track(images, box)
+        assert out[:, 0] == pytest.approx(60 + 4 * np.arange(6), abs=1.5)  # on the patch throughout
+        weights[pan, align] = np.array([d.motion_weight for d in tracker.diagnostics])
+    assert weights[0, True].min() > 0.8
+    assert weights[6, False].max() < 0.25
+    assert (weights[6, True] > weights[6, False] + 0.3).all()
+    plain = build_tracker("htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32")
+    plain.track(images, box)
+    assert all(d.motion_weight is None for d in plain.diagnostics)  # off by default

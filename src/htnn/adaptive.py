@@ -194,11 +194,33 @@ Rule 10: report the likelier track while the two are apart (``report``).
     / +0.07 Pr / SR against the default (the sum of the splits' mean differences; 46 of 660 sequences
     change, 36 of them to ANN^SiamFC's Pr): the sign of the evidence early in a parting is not reliable
     enough to choose a box by: off.
+
+Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
+    Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
+    removed the camera's translation, the target should be the one thing that moves. What rule 3 leaves
+    (zoom, parallax, a failed alignment, other movers, an occluder sweeping past) is background motion, and
+    nu_M M + nu_AM R M pulls the bump toward it wherever R is not strongly negative. Write M = M_T + M_B,
+    M_T supported on the target's trace Omega (where it was and where it now is: in the aligned crops at
+    the camera shift c and at c + v, v its own predicted displacement, rule 7), M_B the rest. The share of
+    the motion mass on the trace, rho = sum_Omega M / sum M, is rho_T when only the target moves and
+    rho_B for an M with no position information (motion all over the crop), both computed for those two
+    maps passed through the motion cue's own smoothing (which spreads the target's motion beyond Omega:
+    without it a clean cue scored 0.6-0.7 on a constructed scene); so w = clip((rho - rho_B) / (rho_T -
+    rho_B), 0, 1) is the share above chance of the drive's motion part that points at the target. The
+    motion terms are scaled by it: nu_M -> w nu_M, nu_AM -> w nu_AM (nu_A unchanged), so a frame where the
+    motion cue says nothing about where the target is drives the CANN by the ANN's response alone and the
+    bump holds its transported position; with a clean cue (rho = rho_T) the drive is the paper's.
+    Omega is the target's box about c + v / 2, stretched by |v| / 2 along each axis so that it covers both
+    places (the motion crop spans the response's footprint, about twice the target's side, so a larger box
+    would leave M nothing to be compared with). Cells of the crops outside the image (M is 0 there by
+    construction) are left out of all shares, or a target near the border would look like the only mover.
+    A frame with no motion at all keeps the paper's drive (it has no motion part then).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 import cv2
@@ -226,6 +248,7 @@ __all__ = [
     "SCORE_LLR_AGREED",
     "SCORE_REFERENCES",
     "agreed_reference",
+    "motion_reliability",
 ]
 
 
@@ -334,6 +357,8 @@ class AdaptiveParams:
         report: rule 10: which track's box the tracker reports while the two tracks of rule 8 are apart:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged).
+        motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
+            above chance of the motion cue's mass on the target's trace (module docstring). Off by default.
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
             each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.
@@ -376,6 +401,7 @@ class AdaptiveParams:
     share_size: bool = False
     report: str = "fused"
     retest_on_jump: bool = False
+    motion_weight: bool = False
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -542,6 +568,53 @@ class TrackArbiter:
         if self.undecided == "evidence" and self.evidence >= self.threshold:
             return "shadow"
         return "fused"
+
+
+# --- rule 11: the motion cue's weight in the drive ------------------------------------------------------
+
+
+def motion_reliability(
+    M: np.ndarray,
+    centre: tuple[float, float],
+    half: tuple[float, float],
+    valid: np.ndarray | None = None,
+    smooth: Callable[[np.ndarray], np.ndarray] | None = None,
+) -> tuple[float, float]:
+    """Rule 11: (w, rho) for a motion map M and the target's trace Omega, the box ``centre`` +- ``half``
+    (cells, (row, col), clipped to the map), over the ``valid`` cells (where both crops lie inside the
+    image; default all). rho = sum_(Omega, valid) M / sum_valid M; the references are the same share for
+    the motion of the trace alone, rho_T, and for motion all over the valid cells, rho_B, each passed
+    through ``smooth`` (the motion cue's smoothing; default none) as M was: w = clip((rho - rho_B) /
+    (rho_T - rho_B), 0, 1). No motion at all, or a trace that covers every valid cell, gives w = 1."""
+    M = np.maximum(np.asarray(M, np.float64), 0.0)
+    valid = np.ones(M.shape, bool) if valid is None else np.asarray(valid, bool)
+    if valid.shape != M.shape:
+        raise ValueError(f"the valid mask has shape {valid.shape}, the motion map {M.shape}")
+    rows, cols = M.shape
+    trace = np.zeros(M.shape, bool)
+    r0, r1 = max(0, math.ceil(centre[0] - half[0])), min(rows, math.floor(centre[0] + half[0]) + 1)
+    c0, c1 = max(0, math.ceil(centre[1] - half[1])), min(cols, math.floor(centre[1] + half[1]) + 1)
+    trace[r0:r1, c0:c1] = True
+    trace &= valid
+
+    def share(m: np.ndarray) -> float:
+        m = np.where(valid, m, 0.0)
+        total = float(m.sum())
+        return float(m[trace].sum()) / total if total > 0 else 1.0
+
+    def reference(mask: np.ndarray) -> float:
+        m = mask.astype(np.float64)
+        return share(np.asarray(smooth(m.astype(np.float32)), np.float64) if smooth is not None else m)
+
+    rho = share(M)
+    if float(np.where(valid, M, 0.0).sum()) <= 0 or not (valid & ~trace).any():
+        return 1.0, rho  # no motion, or nothing but the trace to compare it with
+    if not trace.any():
+        return 0.0, 0.0  # the trace lies off the map: none of the motion is the target's
+    rho_T, rho_B = reference(trace), reference(valid)
+    if rho_T <= rho_B:  # the smoothing leaves the trace no more motion than the background: nothing to tell
+        return 1.0, rho
+    return float(min(1.0, max(0.0, (rho - rho_B) / (rho_T - rho_B)))), rho
 
 
 # --- rule 5: the scale at the fused location --------------------------------------------------------

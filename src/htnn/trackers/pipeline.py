@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import dataclasses
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -39,6 +40,7 @@ from htnn.adaptive import (
     global_affine,
     global_shift,
     match_illumination,
+    motion_reliability,
     peak_width_sq,
     scale_at,
 )
@@ -50,6 +52,7 @@ from htnn.fusion import (
     motion_cue,
     normalise_cann_state,
     representation_fusion,
+    smooth_motion,
 )
 from htnn.siamfc.network import SiamNet
 from htnn.siamfc.tracker import AnnFrame, SiamFCBranch, SiamFCParams
@@ -128,6 +131,7 @@ class FrameDiagnostics:
     evidence: float | None = None  # rule 8: the running test statistic while a shadow track lives
     switched: bool = False  # rule 8: the tracker was handed to the shadow track on this frame
     reported_shadow: bool = False  # rule 10: the box reported is ANN^SiamFC's, not the fused track's
+    motion_weight: float | None = None  # rule 11: the factor on nu_M and nu_AM in this frame's drive
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -154,7 +158,7 @@ class HybridTracker(Tracker):
         self.branch = SiamFCBranch(net, self.config.siamfc)
         self.cann = CANN(self.config.cann, dtype=torch.float32) if self.config.uses_cann else None
         self.diagnostics: list[FrameDiagnostics] = []
-        self._ones: np.ndarray | None = None  # frame-sized ones: the in-image mask of rule 6's crops
+        self._ones: np.ndarray | None = None  # frame-sized ones: the in-image mask of the motion crops
 
     # ------------------------------------------------------------------------------------------------
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
@@ -207,7 +211,7 @@ class HybridTracker(Tracker):
                 jump = np.subtract(s_loc, (self._shadow.n - 1) / 2.0)  # cells of the shadow's own grid
                 self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
 
-        M = I_ext = U_np = S_C = S_H = None
+        M = I_ext = U_np = S_C = S_H = motion_w = None
         pos_cann = None
         lam = cfg.fusion.lam
         camera = None
@@ -217,7 +221,7 @@ class HybridTracker(Tracker):
                 side = self.branch.footprint(ann)
                 centre = tuple(self.branch.center)
                 prev_centre = centre
-                warp = None
+                warp = in_image = None
                 if cfg.adaptive is not None and cfg.adaptive.align_motion:
                     h, w = 2.0 * self.branch.target_sz
                     if cfg.adaptive.align_model == "affine":
@@ -230,14 +234,20 @@ class HybridTracker(Tracker):
                         prev_centre = (centre[0] - shift[0], centre[1] - shift[1])
                 prev_crop = motion_crop(self.prev_gray, prev_centre, side, n, warp)
                 curr_crop = motion_crop(gray, centre, side, n)
+                if cfg.adaptive is not None and (cfg.adaptive.photometric or cfg.adaptive.motion_weight):
+                    in_image = self._in_image(prev_centre, centre, side, warp)
                 if cfg.adaptive is not None and cfg.adaptive.photometric:
-                    prev_crop = self._match_illumination(
-                        prev_crop, curr_crop, prev_centre, centre, side, warp
-                    )
+                    prev_crop = self._match_illumination(prev_crop, curr_crop, in_image, side)
                 M = motion_cue(prev_crop, curr_crop, cfg.fusion, n)
                 self.prev_gray = gray
             if cfg.drive == "fused":
-                I_ext = representation_fusion(ann.R, M, cfg.fusion)
+                fusion = cfg.fusion
+                if cfg.adaptive is not None and cfg.adaptive.motion_weight and M is not None:
+                    motion_w = self._motion_weight(M, ann, camera, in_image)
+                    fusion = dataclasses.replace(
+                        fusion, nu_M=motion_w * fusion.nu_M, nu_AM=motion_w * fusion.nu_AM
+                    )
+                I_ext = representation_fusion(ann.R, M, fusion)
             elif cfg.drive == "motion":
                 I_ext = cfg.fusion.nu_M * M
             else:  # "ann": the paper's basic aligned formulation, I_ext = S_A
@@ -384,6 +394,7 @@ class HybridTracker(Tracker):
                     evidence=evidence,
                     switched=switched,
                     reported_shadow=reported_shadow,
+                    motion_weight=motion_w,
                 )
             )
         return box
@@ -393,6 +404,20 @@ class HybridTracker(Tracker):
         tracker (reach in grid cells, compared in image pixels)."""
         gap = self._shadow.center - (self.branch.center + self.branch.cell_to_displacement(loc, ann))
         return float(gap @ gap) > reach_sq_cells * self.branch.cell_size(ann) ** 2
+
+    def _motion_weight(
+        self, M: np.ndarray, frame: AnnFrame, camera: tuple[float, float] | None, in_image: np.ndarray
+    ) -> float:
+        """Rule 11: the motion cue's share above chance on the target's trace, in the aligned crops the
+        trace at the camera shift c (where the target was) and at c + v (v its own velocity, rule 7)."""
+        cell = self.branch.cell_size(frame)
+        c = np.asarray(camera if camera is not None else (0.0, 0.0), float)
+        v = self._velocity if self.config.adaptive.velocity_transport else np.zeros(2)
+        centre = (self.branch.n - 1) / 2.0 + (c + v / 2.0) / cell
+        half = (self.branch.target_sz + np.abs(v)) / (2.0 * cell)  # its box, stretched to both places
+        trace = (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1]))
+        smooth = functools.partial(smooth_motion, params=self.config.fusion)
+        return motion_reliability(M, *trace, valid=in_image, smooth=smooth)[0]
 
     def _bump_reach_sq(self) -> float:
         """The bump's reach sqrt(2) a (Eq. remote_peak_pull), squared, in grid cells."""
@@ -435,28 +460,32 @@ class HybridTracker(Tracker):
             self.U = self.cann.bump(1).numpy()
         return self.branch.box
 
-    def _match_illumination(
+    def _in_image(
         self,
-        prev_crop: np.ndarray,
-        curr_crop: np.ndarray,
         prev_centre: tuple[float, float],
         centre: tuple[float, float],
         side: float,
         warp: np.ndarray | None = None,
     ) -> np.ndarray:
-        """Rule 6 on this frame's crops: background moments, target box left out, image pixels only."""
+        """Cells of this frame's motion crops that lie inside the image in both (rules 6 and 11)."""
         n = self.branch.n
         shape = self.prev_gray.shape[:2]
         if self._ones is None or self._ones.shape != shape:
             self._ones = np.ones(shape, np.float32)
         ones = self._ones
-        valid = (motion_crop(ones, prev_centre, side, n, warp) > 0.999) & (
+        return (motion_crop(ones, prev_centre, side, n, warp) > 0.999) & (
             motion_crop(ones, centre, side, n) > 0.999
         )
+
+    def _match_illumination(
+        self, prev_crop: np.ndarray, curr_crop: np.ndarray, in_image: np.ndarray, side: float
+    ) -> np.ndarray:
+        """Rule 6 on this frame's crops: background moments, target box left out, image pixels only."""
+        n = self.branch.n
         h, w = np.asarray(self.branch.target_sz, float) * n / side
         c = (n - 1) / 2.0
         box = (int(c - h / 2), int(np.ceil(c + h / 2)) + 1, int(c - w / 2), int(np.ceil(c + w / 2)) + 1)
-        return match_illumination(prev_crop, curr_crop, valid, box)
+        return match_illumination(prev_crop, curr_crop, in_image, box)
 
 
 def _peak_near(R: np.ndarray, loc: tuple[int, int], radius_sq: float) -> float:
