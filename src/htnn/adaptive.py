@@ -214,7 +214,15 @@ Rule 11: the motion cue's weight in the drive, by how much of M lies on the targ
     places (the motion crop spans the response's footprint, about twice the target's side, so a larger box
     would leave M nothing to be compared with). Cells of the crops outside the image (M is 0 there by
     construction) are left out of all shares, or a target near the border would look like the only mover.
-    A frame with no motion at all keeps the paper's drive (it has no motion part then).
+    A frame with no motion at all keeps the paper's drive (it has no motion part then). Measured (fp32, the
+    tuning splits): -0.31 / -0.36 Pr / SR against the default on the validation split (200 x 50 frames,
+    interval excluding 0; 30 fps -0.5 / -0.6) and +0.23 / +0.21 on the long validation split (60 x 200
+    frames; its 10 fps group +1.2 / +1.1): -0.08 / -0.15 summed: off. Why it mostly costs: on the
+    default's own trajectory, on camera-motion frames it tracks within 5 px, w is low (median 0.50 on
+    Synth_Val_000065 and 000002) while the drive's motion part, relu(I_ext) - relu(nu_A R), has all its
+    mass above chance on the trace (median 1.00). The network's negative output bias already gates the
+    background motion out of the drive (nu_M M + nu_AM R M < 0 wherever R < -nu_M / nu_AM = -0.43), so
+    scaling by M's share mostly takes motion off the target.
 """
 
 from __future__ import annotations
@@ -358,7 +366,8 @@ class AdaptiveParams:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged).
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
-            above chance of the motion cue's mass on the target's trace (module docstring). Off by default.
+            above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
+            Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
             each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.
@@ -598,16 +607,16 @@ def motion_reliability(
     trace &= valid
 
     def share(m: np.ndarray) -> float:
-        m = np.where(valid, m, 0.0)
+        m = np.where(valid, np.asarray(m, np.float64), 0.0)
         total = float(m.sum())
         return float(m[trace].sum()) / total if total > 0 else 1.0
 
-    def reference(mask: np.ndarray) -> float:
-        m = mask.astype(np.float64)
-        return share(np.asarray(smooth(m.astype(np.float32)), np.float64) if smooth is not None else m)
+    def reference(mask: np.ndarray) -> float:  # the share of a map that moves exactly on ``mask``
+        m = mask.astype(np.float32)
+        return share(smooth(m) if smooth is not None else m)
 
     rho = share(M)
-    if float(np.where(valid, M, 0.0).sum()) <= 0 or not (valid & ~trace).any():
+    if float(M[valid].sum()) <= 0 or not (valid & ~trace).any():
         return 1.0, rho  # no motion, or nothing but the trace to compare it with
     if not trace.any():
         return 0.0, 0.0  # the trace lies off the map: none of the motion is the target's
