@@ -334,7 +334,8 @@ def test_affine_alignment_cancels_a_zooming_camera() -> None:
 
 
 def test_motion_reliability_is_the_share_above_chance_on_the_trace() -> None:
-    """Rule 11: w = (rho - rho_0) / (1 - rho_0), rho the motion mass on the trace box, rho_0 its share."""
+    """Rule 11 unsmoothed (rho_T = 1, rho_B = |Omega| / |map|): w = (rho - rho_B) / (1 - rho_B), rho the
+    motion mass on the trace box; smoothed, the references are the filtered trace and valid cells."""
     M = np.zeros((20, 30))
     M[8:12, 10:15] = 0.7  # all the motion inside the trace box rows 7..12, cols 9..15
     assert motion_reliability(M, (9.5, 12.0), (2.5, 3.0)) == pytest.approx((1.0, 1.0))

@@ -405,19 +405,24 @@ class HybridTracker(Tracker):
         gap = self._shadow.center - (self.branch.center + self.branch.cell_to_displacement(loc, ann))
         return float(gap @ gap) > reach_sq_cells * self.branch.cell_size(ann) ** 2
 
-    def _motion_weight(
-        self, M: np.ndarray, frame: AnnFrame, camera: tuple[float, float] | None, in_image: np.ndarray
-    ) -> float:
-        """Rule 11: the motion cue's share above chance on the target's trace, in the aligned crops the
-        trace at the camera shift c (where the target was) and at c + v (v its own velocity, rule 7)."""
+    def _motion_trace(
+        self, frame: AnnFrame, camera: tuple[float, float] | None
+    ) -> tuple[tuple[float, float], tuple[float, float]]:
+        """Rule 11: the target's trace in this frame's aligned motion crops, (centre, half-sides) in cells:
+        its box where it was (at the camera shift c) and where it now is (c + v, v its velocity, rule 7)."""
         cell = self.branch.cell_size(frame)
         c = np.asarray(camera if camera is not None else (0.0, 0.0), float)
         v = self._velocity if self.config.adaptive.velocity_transport else np.zeros(2)
         centre = (self.branch.n - 1) / 2.0 + (c + v / 2.0) / cell
         half = (self.branch.target_sz + np.abs(v)) / (2.0 * cell)  # its box, stretched to both places
-        trace = (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1]))
+        return (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1]))
+
+    def _motion_weight(
+        self, M: np.ndarray, frame: AnnFrame, camera: tuple[float, float] | None, in_image: np.ndarray
+    ) -> float:
+        """Rule 11: the motion cue's share above chance on the target's trace."""
         smooth = functools.partial(smooth_motion, params=self.config.fusion)
-        return motion_reliability(M, *trace, valid=in_image, smooth=smooth)[0]
+        return motion_reliability(M, *self._motion_trace(frame, camera), valid=in_image, smooth=smooth)[0]
 
     def _bump_reach_sq(self) -> float:
         """The bump's reach sqrt(2) a (Eq. remote_peak_pull), squared, in grid cells."""

@@ -28,12 +28,7 @@ SHARES: list[tuple[float, float]] = []
 
 
 def _record_shares(self, M, frame, camera, in_image) -> float:  # noqa: ANN001 (a HybridTracker method)
-    cell = self.branch.cell_size(frame)
-    c = np.asarray(camera if camera is not None else (0.0, 0.0), float)
-    v = self._velocity
-    centre = (self.branch.n - 1) / 2.0 + (c + v / 2.0) / cell
-    half = (self.branch.target_sz + np.abs(v)) / (2.0 * cell)
-    trace = (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1]))
+    trace = self._motion_trace(frame, camera)
     fp = self.config.fusion
     smooth = functools.partial(smooth_motion, params=fp)
     motion_part = representation_fusion(frame.R, M, fp) - np.maximum(fp.nu_A * frame.R, 0.0)
