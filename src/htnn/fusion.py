@@ -118,14 +118,14 @@ def motion_crop(
 def motion_cue(prev_crop: np.ndarray, curr_crop: np.ndarray, params: FusionParams, n: int = 85) -> np.ndarray:
     """M = smooth(|I_k - I_{k-1}| / 255) on the n x n grid; both crops cover the same image region."""
     diff = np.abs(curr_crop.astype(np.float32) - prev_crop.astype(np.float32)) * (1.0 / 255.0)
-    return smooth_motion(diff, params)
+    return smooth_motion(diff, params, n)
 
 
-def smooth_motion(diff: np.ndarray, params: FusionParams) -> np.ndarray:
+def smooth_motion(diff: np.ndarray, params: FusionParams, n: int | None = None) -> np.ndarray:
     """The motion cue's smoothing (Gaussian of ``motion_sigma`` or box of ``motion_box`` cells of the paper's
-    85-cell grid, zero outside the map) on an n x n map."""
+    85-cell grid, zero outside the map) on a map of an n-cell grid (default: the map's own side)."""
     diff = np.asarray(diff, np.float32)
-    cells = diff.shape[0] / 85.0  # settings are in cells of the paper's 85-cell grid
+    cells = (diff.shape[0] if n is None else n) / 85.0  # settings are in cells of the paper's 85-cell grid
     if params.motion_filter == "box":
         size = max(1, int(round(params.motion_box * cells)))
         return cv2.blur(diff, (size, size), borderType=cv2.BORDER_CONSTANT)

@@ -13,30 +13,24 @@ medians and 10th percentiles over the frames tracked within 5 px of the ground t
 from __future__ import annotations
 
 import argparse
-import functools
 
 import numpy as np
 import torch
 
-from htnn.adaptive import motion_reliability
 from htnn.evaluation.runner import DatasetSpec
-from htnn.fusion import representation_fusion, smooth_motion
+from htnn.fusion import representation_fusion
 from htnn.trackers import pipeline
 from htnn.trackers.registry import build_tracker
 
 SHARES: list[tuple[float, float]] = []
+_RULE_11 = pipeline.HybridTracker._motion_weight  # the tracker's own rule 11 weight of a map
 
 
 def _record_shares(self, M, frame, camera, in_image) -> float:  # noqa: ANN001 (a HybridTracker method)
-    trace = self._motion_trace(frame, camera)
     fp = self.config.fusion
-    smooth = functools.partial(smooth_motion, params=fp)
     motion_part = representation_fusion(frame.R, M, fp) - np.maximum(fp.nu_A * frame.R, 0.0)
     SHARES.append(
-        (
-            motion_reliability(M, *trace, valid=in_image, smooth=smooth)[0],
-            motion_reliability(motion_part, *trace, valid=in_image, smooth=smooth)[0],
-        )
+        (_RULE_11(self, M, frame, camera, in_image), _RULE_11(self, motion_part, frame, camera, in_image))
     )
     return 1.0  # the paper's drive: the default's own trajectory
 
