@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
+import torch
 from scipy import ndimage
 
 from htnn.adaptive import (
     AdaptiveLambda,
     AdaptiveParams,
+    AdaptiveSteps,
     accept_remote_peak,
     ann_fluctuation,
     estimate_weight_from_map_weight,
@@ -22,6 +26,7 @@ from htnn.adaptive import (
     peak_width_sq,
     scale_at,
 )
+from htnn.cann import CANN, CANNParams
 from htnn.fusion import FusionParams, motion_crop, motion_cue
 from htnn.trackers import make_config
 
@@ -373,3 +378,84 @@ def test_motion_reliability_is_the_share_above_chance_on_the_trace() -> None:
     assert motion_reliability(clean, (9.5, 12.0), (2.5, 3.0), smooth=blur)[0] == pytest.approx(1.0)
     flat = blur(np.full((20, 30), 0.2, np.float32))
     assert motion_reliability(flat, (9.5, 12.0), (2.5, 3.0), smooth=blur)[0] == pytest.approx(0.0, abs=1e-6)
+
+
+def _steps_rule(steps_max: int = 32) -> AdaptiveSteps:
+    a_cells = CANNParams().a * 85 / (2 * np.pi)  # the bump width a in cells of the 85-cell grid
+    return AdaptiveSteps(AdaptiveParams(adapt_steps=True, steps_max=steps_max), 8, 2 * a_cells**2)
+
+
+def test_adaptive_steps_follow_the_one_step_lag() -> None:
+    """Rule 12's arithmetic: with alpha(L) = e^(-beta L), a lag fraction 1/2 after 8 steps leaves a 4-cell
+    displacement a lag below half a cell after 8 ln(1/8) / ln(1/2) = 24 steps; the same beta measured at
+    L = 16 (lag fraction 1/4) gives the same 24. Outside the model (no statistics, a displacement within
+    the tolerance or beyond the bump's reach sqrt(2) a = 7.65 cells, no lag measured) the paper's L."""
+    rule = _steps_rule()
+    e = np.array([4.0, 0.0])
+    assert rule.steps(e) == 8  # no statistics yet
+    for _ in range(3):
+        rule.observe(e, 0.5 * e, 8)
+    assert rule.lag_fraction() == pytest.approx(0.5)
+    assert rule.steps(e) == 24
+    assert rule.steps(np.array([0.0, 1.0])) == 8  # lag 0.5 after 8 steps already at the tolerance
+    assert rule.steps(np.array([0.3, 0.3])) == 8  # within the tolerance
+    assert rule.steps(np.array([6.0, 5.0])) == 8  # beyond the bump's reach (7.81 cells)
+    assert rule.steps(np.array([7.0, 0.0])) == math.ceil(8 * math.log(0.5 / 7) / math.log(0.5))  # 31
+    assert _capped_after(np.array([7.0, 0.0]), 0.5, steps_max=20) == 20
+    at16 = _steps_rule()
+    for _ in range(3):
+        at16.observe(e, 0.25 * e, 16)
+    assert at16.steps(e) == 24
+    still = _steps_rule()
+    for _ in range(3):
+        still.observe(e, np.zeros(2), 8)  # the bump reached the drive: no lag to remove
+    assert still.steps(e) == 8
+    stuck = _steps_rule()
+    for _ in range(3):
+        stuck.observe(e, e, 8)  # no convergence at all: as many steps as allowed
+    assert stuck.steps(e) == 32
+    outside = _steps_rule()
+    for _ in range(5):
+        outside.observe(np.array([9.0, 0.0]), np.array([9.0, 0.0]), 8)  # beyond the reach: not counted
+    assert outside.lag_fraction() is None
+    with pytest.raises(ValueError, match="steps_max"):
+        AdaptiveParams(steps_max=0)
+
+
+def _capped_after(e: np.ndarray, fraction: float, steps_max: int) -> int:
+    rule = _steps_rule(steps_max)
+    for _ in range(3):
+        rule.observe(e, fraction * e, 8)
+    return rule.steps(e)
+
+
+def test_adaptive_steps_remove_the_lag_of_the_real_cann() -> None:
+    """Rule 12 against the CANN's own dynamics: a bump at the grid centre, a Gaussian drive (sd 3 cells)
+    e cells away, the rule fed with the CANN's integer-peak lag after the paper's 8 steps. With the
+    steps it asks for, the CANN's peak lags by at most half its 8-step lag (or 1 cell), never more than
+    with 8 steps; where 8 steps already reach the drive's cell it keeps 8."""
+    cann = CANN(CANNParams(), dtype=torch.float32)
+    y, x = np.mgrid[0:85, 0:85]
+
+    def peak(U: np.ndarray) -> np.ndarray:
+        return np.array(np.unravel_index(np.argmax(U[0]), U[0].shape))
+
+    reduced = 0
+    for amplitude in (0.5, 1.0, 2.0):
+        for shift in (3, 4, 5, 6, 7):
+            drive = amplitude * np.exp(-((y - 42) ** 2 + (x - 42 - shift) ** 2) / 18.0)
+            drive = drive[None].astype(np.float32)
+            start = cann.bump(1).numpy()
+            e = np.array([0.0, shift])
+            lag8 = float(np.abs(np.array([42, 42 + shift]) - peak(cann.run(start.copy(), drive, 8))).sum())
+            rule = _steps_rule()
+            for _ in range(3):
+                rule.observe(e, np.array([0.0, lag8]), 8)
+            steps = rule.steps(e)
+            lag = float(np.abs(np.array([42, 42 + shift]) - peak(cann.run(start.copy(), drive, steps))).sum())
+            assert steps >= 8
+            assert lag <= lag8 and lag <= max(1.0, lag8 / 2), (amplitude, shift, steps, lag8, lag)
+            if lag8 == 0:
+                assert steps == 8
+            reduced += lag < lag8
+    assert reduced >= 8

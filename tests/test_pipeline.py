@@ -321,3 +321,38 @@ def test_motion_weight_follows_where_the_motion_is(tmp_path: Path) -> None:
     plain = build_tracker("htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32")
     plain.track(images, box)
     assert all(d.motion_weight is None for d in plain.diagnostics)  # off by default
+
+
+def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> None:
+    """Rule 12 inside the tracker: a patch crossing a static scene at 3 px (about 5 cells, within the
+    bump's reach) per frame, the CANN driven by the ANN response alone and not transported, so the bump
+    has the whole displacement to absorb. With the rule the frames run more steps than the paper's 8 once
+    the lag is measured, and the CANN's peak lags the ANN's by less; a patch at rest keeps 8 steps on every
+    frame and the default's boxes exactly."""
+    rng = np.random.default_rng(4)
+    scene = cv2.GaussianBlur(rng.uniform(100, 140, (140, 260, 3)).astype(np.float32), (0, 0), 2)
+    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
+    box = np.array([41.0, 59.0, 24.0, 24.0])
+    weights = _random_weights(tmp_path)
+    for speed in (3, 0):
+        images = []
+        for t in range(14):
+            im = scene.copy()
+            im[58:82, 40 + speed * t : 64 + speed * t] = patch
+            images.append(im.astype(np.uint8))
+        runs = {}
+        for on in (False, True):
+            tracker = build_tracker(
+                "htnn_adaptive", weights=weights, record=True, precision="fp32", nu_M=0.0, nu_AM=0.0,
+                velocity_transport=False, camera_transport=False, adapt_steps=on,
+            )  # fmt: skip
+            out, _ = tracker.track(images, box)
+            lag = [np.abs(np.subtract(d.pos_ann, d.pos_cann)).sum() for d in tracker.diagnostics[4:]]
+            runs[on] = (out, float(np.mean(lag)), [d.steps for d in tracker.diagnostics])
+        assert runs[False][2] == [None] * 13  # off: the paper's L, not recorded
+        if speed:
+            assert max(runs[True][2]) > 8 and min(runs[True][2]) == 8
+            assert runs[True][1] < runs[False][1] - 0.5
+        else:
+            assert runs[True][2] == [8] * 13
+            np.testing.assert_array_equal(runs[True][0], runs[False][0])

@@ -223,6 +223,29 @@ Rule 11: the motion cue's weight in the drive, by how much of M lies on the targ
     mass above chance on the trace (median 1.00). The network's negative output bias already gates the
     background motion out of the drive (nu_M M + nu_AM R M < 0 wherever R < -nu_M / nu_AM = -0.43), so
     scaling by M's share mostly takes motion off the target.
+
+Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
+    The one-step analysis (paper Proposition cann_bv_2d) gives the CANN's estimate after a response time T
+    as x_1 - alpha Delta + noise, alpha = e^(-beta T), T = L dt: of the displacement Delta between where
+    the bump starts and where the drive's peak is, the fraction alpha is left as lag. Once rules 3 and 7
+    have moved the state, that displacement is observable before the frame is integrated: e = the ANN's
+    peak minus the (transported) state's peak, in cells. The lag after L steps is then alpha(L) |e| with
+    alpha(L) = alpha_bar^(L / L_bar), alpha_bar the lag fraction measured on the recent frames (the
+    regression of the remaining lag D = x_A - x_C on e through the origin, EMAs with rule 1's ``memory``)
+    and L_bar the mean of the steps they ran. L is the fewest steps, at least the paper's L, for which the
+    predicted lag is below ``lag_tolerance`` cells (half a cell: the decode is an argmax on the integer
+    grid, so a smaller lag does not move the CANN's peak):
+        L = ceil(L_bar ln(tol / |e|) / ln alpha_bar),  clipped to [L_paper, ``steps_max``].
+    More steps only cost the variance factor (1 - alpha)^2 of Eq. sigma_C, which is bounded by 1, while
+    the lag term alpha^2 |Delta|^2 they remove grows with the displacement, so the rule only ever adds
+    steps. The model holds inside the bump's reach, sqrt(2) a (Eq. remote_peak_pull); a peak beyond it is
+    not a displacement of this bump (rule 4 and the drive's own re-formation act there), and frames with
+    |e| <= tol carry no lag to measure: both keep the paper's L and are left out of alpha_bar. Before three
+    frames in the model's domain have been seen, the paper's L. On tracked sequences the measured lag
+    fraction is large (alpha_bar 0.67 and 0.96 at the end of Synth_Val_000019 and 000060 of the long
+    validation split), so the rule runs more than 8 steps on about half their frames (99 and 98 of 199).
+    Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
+    and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): off.
 """
 
 from __future__ import annotations
@@ -257,6 +280,7 @@ __all__ = [
     "SCORE_REFERENCES",
     "agreed_reference",
     "motion_reliability",
+    "AdaptiveSteps",
 ]
 
 
@@ -368,6 +392,11 @@ class AdaptiveParams:
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
+        adapt_steps: rule 12: the CANN's steps per frame L from the one-step lag of the displacement the bump
+            has to absorb this frame (module docstring); never fewer than the paper's L. Off: -0.26 / -0.34
+            Pr / SR against the default on the validation split, -0.10 / -0.09 on the long one.
+        steps_max: the most steps rule 12 gives a frame.
+        lag_tolerance: rule 12's target for the lag left after the frame (cells).
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
             each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.
@@ -411,6 +440,9 @@ class AdaptiveParams:
     report: str = "fused"
     retest_on_jump: bool = False
     motion_weight: bool = False
+    adapt_steps: bool = False
+    steps_max: int = 32
+    lag_tolerance: float = 0.5
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -455,6 +487,10 @@ class AdaptiveParams:
             raise ValueError(f"reference_frames must be >= 1, got {self.reference_frames}")
         if self.shadow not in SHADOW_MODES:
             raise ValueError(f"shadow must be one of {SHADOW_MODES}, got {self.shadow!r}")
+        if self.steps_max < 1 or not self.lag_tolerance > 0:
+            raise ValueError(
+                f"steps_max must be >= 1 and lag_tolerance > 0, got {self.steps_max}, {self.lag_tolerance}"
+            )
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
             raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
@@ -740,6 +776,57 @@ class AdaptiveLambda:
         lam = float(min(p.lam_max, max(p.lam_min, lam)))
         self.last = {"lam": lam, "lam_est": lam_est, "alpha": alpha, "s_A": s_A, "E_D2": self.mean_D2}
         return lam
+
+
+class AdaptiveSteps:
+    """Rule 12: the CANN's steps per frame from the one-step lag; one instance per tracked sequence.
+
+    ``paper_steps`` is the paper's L, ``reach_sq`` the bump's reach 2 a^2 in cells^2.
+    """
+
+    def __init__(self, params: AdaptiveParams, paper_steps: int, reach_sq: float) -> None:
+        self.params = params
+        self.paper_steps = paper_steps
+        self.reach_sq = reach_sq
+        self.rate = 1.0 / params.memory
+        self.samples = 0
+        self.mean_De = 0.0  # E[D . e]: the lag left after the frame against the displacement before it
+        self.mean_ee = 0.0  # E|e|^2
+        self.mean_steps = float(paper_steps)  # L_bar: the steps the frames behind alpha_bar ran
+
+    def _in_model(self, e: np.ndarray) -> bool:
+        e2 = float(e @ e)
+        return self.params.lag_tolerance**2 < e2 <= self.reach_sq
+
+    def lag_fraction(self) -> float | None:
+        """alpha_bar, the share of the displacement left as lag after L_bar steps (None before 3 frames)."""
+        if self.samples < 3 or self.mean_ee <= 0:
+            return None
+        return min(1.0, max(0.0, self.mean_De / self.mean_ee))
+
+    def steps(self, e: np.ndarray) -> int:
+        """L for a frame whose drive peak lies ``e`` cells from the state's peak."""
+        e = np.asarray(e, float)
+        alpha = self.lag_fraction()
+        if alpha is None or not self._in_model(e) or alpha <= 0.0:
+            return self.paper_steps
+        cap = max(self.paper_steps, self.params.steps_max)
+        if alpha >= 1.0:  # no convergence measured at all: the model's answer is unbounded
+            return cap
+        tol = self.params.lag_tolerance
+        need = self.mean_steps * math.log(tol / math.sqrt(float(e @ e))) / math.log(alpha)
+        return int(min(cap, max(self.paper_steps, math.ceil(need - 1e-9))))
+
+    def observe(self, e: np.ndarray, lag: np.ndarray, steps: int) -> None:
+        """After the frame: ``lag`` = ANN peak minus CANN peak (cells) after ``steps`` steps from ``e``."""
+        e, lag = np.asarray(e, float), np.asarray(lag, float)
+        if not self._in_model(e):
+            return
+        self.samples += 1
+        r = max(self.rate, 1.0 / self.samples)  # plain mean first, EMA once `memory` samples exist
+        self.mean_De += r * (float(lag @ e) - self.mean_De)
+        self.mean_ee += r * (float(e @ e) - self.mean_ee)
+        self.mean_steps += r * (steps - self.mean_steps)
 
 
 def accept_remote_peak(

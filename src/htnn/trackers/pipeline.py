@@ -34,6 +34,7 @@ from htnn.adaptive import (
     SCORE_LLR_AGREED,
     AdaptiveLambda,
     AdaptiveParams,
+    AdaptiveSteps,
     TrackArbiter,
     accept_remote_peak,
     agreed_reference,
@@ -132,6 +133,7 @@ class FrameDiagnostics:
     switched: bool = False  # rule 8: the tracker was handed to the shadow track on this frame
     reported_shadow: bool = False  # rule 10: the box reported is ANN^SiamFC's, not the fused track's
     motion_weight: float | None = None  # rule 11: the factor on nu_M and nu_AM in this frame's drive
+    steps: int | None = None  # rule 12: the CANN steps this frame ran (None: the paper's L)
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -186,6 +188,11 @@ class HybridTracker(Tracker):
         self.adaptive_lambda = (
             AdaptiveLambda(adaptive, self.config.fusion.lam) if adaptive and adaptive.adapt_lambda else None
         )
+        self.adaptive_steps = (
+            AdaptiveSteps(adaptive, self.config.cann.steps, self._bump_reach_sq())
+            if adaptive is not None and adaptive.adapt_steps and self.cann is not None
+            else None
+        )
 
     def update(self, image: np.ndarray) -> np.ndarray:
         image = _as_rgb(image)
@@ -211,7 +218,7 @@ class HybridTracker(Tracker):
                 jump = np.subtract(s_loc, (self._shadow.n - 1) / 2.0)  # cells of the shadow's own grid
                 self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
 
-        M = I_ext = U_np = S_C = S_H = motion_w = None
+        M = I_ext = U_np = S_C = S_H = motion_w = steps = None
         pos_cann = None
         lam = cfg.fusion.lam
         camera = None
@@ -266,10 +273,15 @@ class HybridTracker(Tracker):
                 if di or dj:
                     self.U = shift_state(torch.from_numpy(self.U), di, dj).numpy()
             drive = np.asarray(I_ext, dtype=np.float32)[None]
-            self.U = self.cann.run(self.U, drive)
+            if self.adaptive_steps is not None:  # rule 12: the displacement the bump has to absorb
+                lag_before = np.subtract(pos_ann, _argmax2d(self.U[0]))
+                steps = self.adaptive_steps.steps(lag_before)
+            self.U = self.cann.run(self.U, drive, steps)
             U_np = self.U[0].astype(np.float64)
             S_C = normalise_cann_state(U_np)
             pos_cann = _argmax2d(S_C)
+            if self.adaptive_steps is not None:
+                self.adaptive_steps.observe(lag_before, np.subtract(pos_ann, pos_cann), steps)
 
         if cfg.decode == "ann":
             loc = pos_ann
@@ -395,6 +407,7 @@ class HybridTracker(Tracker):
                     switched=switched,
                     reported_shadow=reported_shadow,
                     motion_weight=motion_w,
+                    steps=steps,
                 )
             )
         return box
