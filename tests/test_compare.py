@@ -179,3 +179,31 @@ def test_divergence_from_the_cli(tmp_path, capsys) -> None:
     bare = ["compare", str(tmp_path / "run"), "--tracker", "new", "--baseline", "siamfc", "--divergence", "2"]
     assert main(bare) != 0
     assert "--divergence needs --dataset" in capsys.readouterr().err
+
+
+def test_counts_and_the_tolerance_of_a_criterion(tmp_path, capsys) -> None:
+    """Sequence counts below / above the baseline, and --tolerance: a group mean exactly half a point below
+    is within a half-point tolerance, 0.51 below is not (20 sequences: one 10-point loss is -0.50, one
+    10.2-point loss -0.51), and the last line names the groups that fail."""
+    base = [("siamfc", f"s{i}", 0.8, 0.7) for i in range(40)]
+    new = [("new", f"s{i}", 0.8, 0.7) for i in range(40)]
+    new[0] = ("new", "s0", 0.7, 0.7)  # fps=60: Pr -10 points on one of 20 sequences -> -0.50
+    new[20] = ("new", "s20", 0.8, 0.598)  # fps=120: SR -10.2 points on one of 20 -> -0.51
+    new[21] = ("new", "s21", 0.9, 0.7)  # fps=120: Pr +10 points
+    _write_run(tmp_path / "r", base + new)
+    attrs = tmp_path / "attributes.csv"
+    attrs.write_text("name,fps\n" + "".join(f"s{i},{60 if i < 20 else 120}\n" for i in range(40)))
+    rows = compare(load_per_sequence([tmp_path / "r"]), "new", "siamfc", load_groups(attrs), resamples=99)
+    by = {r["group"]: r for r in rows}
+    assert (by["all"]["precision"].lower, by["all"]["precision"].higher) == (1, 1)
+    assert (by["fps=120"]["success_rate"].lower, by["fps=120"]["success_rate"].higher) == (1, 0)
+    assert not by["fps=60"]["precision"].below(0.5) and by["fps=60"]["precision"].below(0.49)
+    assert by["fps=120"]["success_rate"].below(0.5)
+    args = ["compare", str(tmp_path / "r"), "--tracker", "new", "--baseline", "siamfc"]
+    assert main([*args, "--attributes", str(attrs), "--tolerance", "0.5", "--decimals", "2"]) == 0
+    text = capsys.readouterr().out
+    assert "| fps=60 | 20 | 80.00 / 70.00 | 79.50 / 70.00 | -0.50 [" in text
+    assert "**-0.51 [" in text and "| 1 / 1 |" in text
+    assert text.strip().endswith("below siamfc by more than 0.5 points: fps=120 (SR -0.51)")
+    assert main([*args, "--tolerance", "0.3"]) == 0  # the "all" group alone: Pr +0.00, SR -0.255
+    assert capsys.readouterr().out.strip().endswith("below siamfc by more than 0.3 points: none")

@@ -30,16 +30,18 @@ def _run(args: argparse.Namespace) -> int:
     columns = [c for c in args.by.split(",") if c] if args.by else None
     groups = load_groups(args.attributes, columns, tags)
     rows = compare(results, args.tracker, args.baseline, groups, args.confidence, args.resamples, args.seed)
-    print(format_table(rows, args.tracker, args.baseline))
+    print(format_table(rows, args.tracker, args.baseline, args.decimals, args.tolerance))
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.writer(fh)
-            w.writerow(["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"])
+            head = ["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"]
+            w.writerow([*head, "lower", "higher"])
             for r in rows:
                 for m in METRICS:
                     d = r.get(m)
                     if d is not None:
-                        w.writerow([r["group"], m, d.n, d.baseline, d.tracker, d.mean, d.low, d.high])
+                        values = [d.n, d.baseline, d.tracker, d.mean, d.low, d.high, d.lower, d.higher]
+                        w.writerow([r["group"], m, *values])
     if args.json:
         data = {
             "tracker": args.tracker,
@@ -123,6 +125,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--confidence", type=float, default=0.9, help="interval level (default 0.9)")
     p.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples (default 9999)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
+    p.add_argument("--decimals", type=int, default=1, help="decimals of the points in the table (default 1)")
+    p.add_argument(
+        "--tolerance",
+        type=float,
+        default=None,
+        metavar="POINTS",
+        help="mark the groups whose mean Pr or SR difference is below -POINTS and list them (e.g. 0.5)",
+    )
     p.add_argument("--csv", default=None, help="write the rows as CSV")
     p.add_argument("--json", default=None, help="write the rows as JSON")
     p.set_defaults(func=_run)

@@ -33,7 +33,8 @@ METRICS = ("precision", "success_rate")
 
 @dataclass(frozen=True)
 class PairedDifference:
-    """Mean of tracker - baseline over ``n`` sequences, with a ``confidence`` bootstrap interval."""
+    """Mean of tracker - baseline over ``n`` sequences, with a ``confidence`` bootstrap interval;
+    ``lower`` / ``higher``: how many of the sequences the tracker is below / above the baseline on."""
 
     n: int
     baseline: float
@@ -42,6 +43,12 @@ class PairedDifference:
     low: float
     high: float
     confidence: float
+    lower: int = 0
+    higher: int = 0
+
+    def below(self, tolerance_points: float) -> bool:
+        """The mean difference falls below the baseline by more than ``tolerance_points`` (x 100)."""
+        return round(100 * self.mean, 9) < -tolerance_points
 
 
 def paired_difference(
@@ -80,7 +87,9 @@ def paired_difference(
             random_state=np.random.default_rng(seed),
         )
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    return PairedDifference(d.size, float(b.mean()), float(a.mean()), mean, low, high, confidence)
+    lower, higher = int((d < 0).sum()), int((d > 0).sum())
+    means = float(b.mean()), float(a.mean())
+    return PairedDifference(d.size, *means, mean, low, high, confidence, lower, higher)
 
 
 def load_per_sequence(
@@ -187,24 +196,48 @@ def _natural(group: str) -> tuple:
         return (key, 1, 0.0, value)
 
 
-def format_table(rows: list[dict[str, object]], tracker: str, baseline: str) -> str:
-    """Markdown: per group, n, both means and the difference with its interval, in points (x 100)."""
+def format_table(
+    rows: list[dict[str, object]],
+    tracker: str,
+    baseline: str,
+    decimals: int = 1,
+    tolerance: float | None = None,
+) -> str:
+    """Markdown: per group, n, both means and the difference with its interval, in points (x 100), and on
+    how many sequences the tracker's Pr is lower / higher. With ``tolerance`` (points), a difference below
+    -tolerance is set in bold and a last line names the groups where that happens (the form of a
+    criterion such as "at least the baseline's Pr and SR within half a point": ``tolerance=0.5``)."""
     conf = next((r[m].confidence for r in rows for m in METRICS if m in r), 0.9)  # type: ignore[union-attr]
     head = (
         f"| group | n | {baseline} Pr / SR | {tracker} Pr / SR | Pr difference [{conf:.0%} CI] | "
-        f"SR difference [{conf:.0%} CI] |"
+        f"SR difference [{conf:.0%} CI] | Pr lower / higher |"
     )
-    lines = [head, "|---|---|---|---|---|---|"]
+    lines = [head, "|---|---|---|---|---|---|---|"]
+    failing = []
     for r in rows:
         pr, sr = r.get("precision"), r.get("success_rate")
         if not isinstance(pr, PairedDifference) or not isinstance(sr, PairedDifference):
             continue
+        cells = []
+        for label, d in (("Pr", pr), ("SR", sr)):
+            text = _fmt(d, decimals)
+            if tolerance is not None and d.below(tolerance):
+                text = f"**{text}**"
+                failing.append(f"{r['group']} ({label} {100 * d.mean:+.{max(decimals, 2)}f})")
+            cells.append(text)
+        f = f".{decimals}f"
         lines.append(
-            f"| {r['group']} | {pr.n} | {100 * pr.baseline:.1f} / {100 * sr.baseline:.1f} | "
-            f"{100 * pr.tracker:.1f} / {100 * sr.tracker:.1f} | {_fmt(pr)} | {_fmt(sr)} |"
+            f"| {r['group']} | {pr.n} | {100 * pr.baseline:{f}} / {100 * sr.baseline:{f}} | "
+            f"{100 * pr.tracker:{f}} / {100 * sr.tracker:{f}} | {cells[0]} | {cells[1]} | "
+            f"{pr.lower} / {pr.higher} |"
         )
+    if tolerance is not None:
+        lines.append("")
+        listed = ", ".join(failing) if failing else "none"
+        lines.append(f"below {baseline} by more than {tolerance:g} points: {listed}")
     return "\n".join(lines)
 
 
-def _fmt(d: PairedDifference) -> str:
-    return f"{100 * d.mean:+.1f} [{100 * d.low:+.1f}, {100 * d.high:+.1f}]"
+def _fmt(d: PairedDifference, decimals: int = 1) -> str:
+    f = f"+.{decimals}f"
+    return f"{100 * d.mean:{f}} [{100 * d.low:{f}}, {100 * d.high:{f}}]"
