@@ -380,9 +380,19 @@ def test_motion_reliability_is_the_share_above_chance_on_the_trace() -> None:
     assert motion_reliability(flat, (9.5, 12.0), (2.5, 3.0), smooth=blur)[0] == pytest.approx(0.0, abs=1e-6)
 
 
-def _steps_rule(steps_max: int = 32) -> AdaptiveSteps:
+def _steps_rule(
+    e: np.ndarray | None = None,
+    lag: np.ndarray | None = None,
+    steps: int = 8,
+    frames: int = 3,
+    steps_max: int = 32,
+) -> AdaptiveSteps:
+    """Rule 12 on the paper's grid (reach sqrt(2) a), fed ``frames`` times the lag ``lag`` left from ``e``."""
     a_cells = CANNParams().a * 85 / (2 * np.pi)  # the bump width a in cells of the 85-cell grid
-    return AdaptiveSteps(AdaptiveParams(adapt_steps=True, steps_max=steps_max), 8, 2 * a_cells**2)
+    rule = AdaptiveSteps(AdaptiveParams(adapt_steps=True, steps_max=steps_max), 8, 2 * a_cells**2)
+    for _ in range(frames if e is not None else 0):
+        rule.observe(e, lag, steps)
+    return rule
 
 
 def test_adaptive_steps_follow_the_one_step_lag() -> None:
@@ -390,43 +400,24 @@ def test_adaptive_steps_follow_the_one_step_lag() -> None:
     displacement a lag below half a cell after 8 ln(1/8) / ln(1/2) = 24 steps; the same beta measured at
     L = 16 (lag fraction 1/4) gives the same 24. Outside the model (no statistics, a displacement within
     the tolerance or beyond the bump's reach sqrt(2) a = 7.65 cells, no lag measured) the paper's L."""
-    rule = _steps_rule()
     e = np.array([4.0, 0.0])
-    assert rule.steps(e) == 8  # no statistics yet
-    for _ in range(3):
-        rule.observe(e, 0.5 * e, 8)
+    assert _steps_rule().steps(e) == 8  # no statistics yet
+    rule = _steps_rule(e, 0.5 * e)
     assert rule.lag_fraction() == pytest.approx(0.5)
     assert rule.steps(e) == 24
     assert rule.steps(np.array([0.0, 1.0])) == 8  # lag 0.5 after 8 steps already at the tolerance
     assert rule.steps(np.array([0.3, 0.3])) == 8  # within the tolerance
     assert rule.steps(np.array([6.0, 5.0])) == 8  # beyond the bump's reach (7.81 cells)
     assert rule.steps(np.array([7.0, 0.0])) == math.ceil(8 * math.log(0.5 / 7) / math.log(0.5))  # 31
-    assert _capped_after(np.array([7.0, 0.0]), 0.5, steps_max=20) == 20
-    at16 = _steps_rule()
-    for _ in range(3):
-        at16.observe(e, 0.25 * e, 16)
-    assert at16.steps(e) == 24
-    still = _steps_rule()
-    for _ in range(3):
-        still.observe(e, np.zeros(2), 8)  # the bump reached the drive: no lag to remove
-    assert still.steps(e) == 8
-    stuck = _steps_rule()
-    for _ in range(3):
-        stuck.observe(e, e, 8)  # no convergence at all: as many steps as allowed
-    assert stuck.steps(e) == 32
-    outside = _steps_rule()
-    for _ in range(5):
-        outside.observe(np.array([9.0, 0.0]), np.array([9.0, 0.0]), 8)  # beyond the reach: not counted
-    assert outside.lag_fraction() is None
+    far = np.array([7.0, 0.0])
+    assert _steps_rule(far, 0.5 * far, steps_max=20).steps(far) == 20
+    assert _steps_rule(e, 0.25 * e, steps=16).steps(e) == 24
+    assert _steps_rule(e, np.zeros(2)).steps(e) == 8  # the bump reached the drive: no lag to remove
+    assert _steps_rule(e, e).steps(e) == 32  # no convergence at all: as many steps as allowed
+    outside = np.array([9.0, 0.0])
+    assert _steps_rule(outside, outside, frames=5).lag_fraction() is None  # beyond the reach: not counted
     with pytest.raises(ValueError, match="steps_max"):
         AdaptiveParams(steps_max=0)
-
-
-def _capped_after(e: np.ndarray, fraction: float, steps_max: int) -> int:
-    rule = _steps_rule(steps_max)
-    for _ in range(3):
-        rule.observe(e, fraction * e, 8)
-    return rule.steps(e)
 
 
 def test_adaptive_steps_remove_the_lag_of_the_real_cann() -> None:
@@ -437,22 +428,19 @@ def test_adaptive_steps_remove_the_lag_of_the_real_cann() -> None:
     cann = CANN(CANNParams(), dtype=torch.float32)
     y, x = np.mgrid[0:85, 0:85]
 
-    def peak(U: np.ndarray) -> np.ndarray:
-        return np.array(np.unravel_index(np.argmax(U[0]), U[0].shape))
+    def lag_after(drive: np.ndarray, shift: int, steps: int) -> float:  # cells from the drive's peak
+        U = cann.run(cann.bump(1).numpy(), drive, steps)[0]
+        return float(np.abs(np.array([42, 42 + shift]) - np.unravel_index(np.argmax(U), U.shape)).sum())
 
     reduced = 0
     for amplitude in (0.5, 1.0, 2.0):
         for shift in (3, 4, 5, 6, 7):
             drive = amplitude * np.exp(-((y - 42) ** 2 + (x - 42 - shift) ** 2) / 18.0)
             drive = drive[None].astype(np.float32)
-            start = cann.bump(1).numpy()
             e = np.array([0.0, shift])
-            lag8 = float(np.abs(np.array([42, 42 + shift]) - peak(cann.run(start.copy(), drive, 8))).sum())
-            rule = _steps_rule()
-            for _ in range(3):
-                rule.observe(e, np.array([0.0, lag8]), 8)
-            steps = rule.steps(e)
-            lag = float(np.abs(np.array([42, 42 + shift]) - peak(cann.run(start.copy(), drive, steps))).sum())
+            lag8 = lag_after(drive, shift, 8)
+            steps = _steps_rule(e, np.array([0.0, lag8])).steps(e)
+            lag = lag_after(drive, shift, steps)
             assert steps >= 8
             assert lag <= lag8 and lag <= max(1.0, lag8 / 2), (amplitude, shift, steps, lag8, lag)
             if lag8 == 0:

@@ -262,20 +262,25 @@ def test_camera_transport_moves_the_cann_state_with_a_pan(tmp_path: Path) -> Non
                 assert np.abs(cann_px).max() <= cell
 
 
+def _crossing_patch(speed: int, frames: int) -> tuple[list[np.ndarray], np.ndarray]:
+    """A textured 24 x 24 patch crossing a smooth static scene at ``speed`` px per frame; its first box."""
+    rng = np.random.default_rng(4)
+    scene = cv2.GaussianBlur(rng.uniform(100, 140, (140, 260, 3)).astype(np.float32), (0, 0), 2)
+    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
+    images = []
+    for t in range(frames):
+        im = scene.copy()
+        im[58:82, 40 + speed * t : 64 + speed * t] = patch
+        images.append(im.astype(np.uint8))
+    return images, np.array([41.0, 59.0, 24.0, 24.0])
+
+
 def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: Path) -> None:
     """Rule 7, velocity part: a patch crossing a static scene at 7 px (11.6 cells) per frame, the CANN
     driven by the ANN response alone (nu_M = nu_AM = 0). Without the transport the bump never leaves the
     last estimate (the drive lies beyond its reach); moved by the EMA of the decoded velocity it settles on
     the target within a few frames (the EMA's time constant is 2 frames)."""
-    rng = np.random.default_rng(4)
-    scene = cv2.GaussianBlur(rng.uniform(100, 140, (140, 260, 3)).astype(np.float32), (0, 0), 2)
-    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
-    images = []
-    for t in range(10):
-        im = scene.copy()
-        im[58:82, 40 + 7 * t : 64 + 7 * t] = patch
-        images.append(im.astype(np.uint8))
-    box = np.array([41.0, 59.0, 24.0, 24.0])
+    images, box = _crossing_patch(speed=7, frames=10)
     for transport in (False, True):
         tracker = build_tracker(
             "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
@@ -329,17 +334,9 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
     has the whole displacement to absorb. With the rule the frames run more steps than the paper's 8 once
     the lag is measured, and the CANN's peak lags the ANN's by less; a patch at rest keeps 8 steps on every
     frame and the default's boxes exactly."""
-    rng = np.random.default_rng(4)
-    scene = cv2.GaussianBlur(rng.uniform(100, 140, (140, 260, 3)).astype(np.float32), (0, 0), 2)
-    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
-    box = np.array([41.0, 59.0, 24.0, 24.0])
     weights = _random_weights(tmp_path)
     for speed in (3, 0):
-        images = []
-        for t in range(14):
-            im = scene.copy()
-            im[58:82, 40 + speed * t : 64 + speed * t] = patch
-            images.append(im.astype(np.uint8))
+        images, box = _crossing_patch(speed, frames=14)
         runs = {}
         for on in (False, True):
             tracker = build_tracker(
