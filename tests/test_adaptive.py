@@ -23,6 +23,7 @@ from htnn.adaptive import (
     match_illumination,
     motion_reliability,
     optimal_estimate_weight,
+    peak_to_sidelobe_ratio,
     peak_width_sq,
     scale_at,
 )
@@ -447,3 +448,88 @@ def test_adaptive_steps_remove_the_lag_of_the_real_cann() -> None:
                 assert steps == 8
             reduced += lag < lag8
     assert reduced >= 8
+
+
+def _noisy_response(rng: np.random.Generator, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """A 17 x 17 SiamFC-like response (Gaussian peak of height 1, width 1.5 cells, at a random sub-cell
+    position) in white noise, bicubically upsampled to the 85-cell grid; and the peak's grid position."""
+    t = rng.uniform(7.0, 9.0, 2)
+    y, x = np.mgrid[:17, :17]
+    R = np.exp(-((y - t[0]) ** 2 + (x - t[1]) ** 2) / (2 * 1.5**2)) + sigma * rng.standard_normal((17, 17))
+    return cv2.resize(R, (85, 85), interpolation=cv2.INTER_CUBIC), 5.0 * t + 2.0  # cell c -> 5 c + 2
+
+
+def test_peak_to_sidelobe_ratio_of_a_peak_in_noise() -> None:
+    """PSR is the peak's height over the noise's standard deviation; the peak's own slopes are not
+    sidelobes; flat sidelobes give inf, a peak that leaves no sidelobes nan."""
+    rng = np.random.default_rng(0)
+    for sigma in (0.02, 0.05, 0.1):
+        S = 5.0 * _gauss(3.0) + 2.0 + sigma * rng.standard_normal((85, 85))
+        assert peak_to_sidelobe_ratio(S, 9.0) == pytest.approx(5.0 / sigma, rel=0.1)
+    assert peak_to_sidelobe_ratio(_gauss(3.0), 9.0, widths=4.0) > 1e3
+    assert peak_to_sidelobe_ratio(np.pad(np.ones((3, 3)), 41), 1.0) == math.inf
+    assert math.isnan(peak_to_sidelobe_ratio(_gauss(20.0), 400.0))
+
+
+def test_confidence_variance_follows_the_brute_force_localisation_error() -> None:
+    """Rule 13's premise, against simulation: the mean square error of the argmax of a noisy peak is
+    proportional to w^2 / PSR^2 measured on the same maps (the Cramer-Rao scaling) while the peak stands
+    clear of the noise: over a 4x range of noise the error grows more than 6-fold, its ratio to the
+    factor by less than 1.45."""
+    rng = np.random.default_rng(0)
+    mse, factor = [], []
+    for sigma in (0.05, 0.1, 0.15, 0.2):
+        errors, v = [], []
+        for _ in range(300):
+            S, true = _noisy_response(rng, sigma)
+            errors.append(float(np.sum((np.unravel_index(np.argmax(S), S.shape) - true) ** 2)))
+            w2 = peak_width_sq(S)
+            v.append(w2 / peak_to_sidelobe_ratio(S, w2) ** 2)
+        mse.append(np.mean(errors))
+        factor.append(np.mean(v))
+    ratio = np.divide(mse, factor)
+    assert mse[-1] / mse[0] > 6.0
+    assert ratio.max() / ratio.min() < 1.45
+    assert np.all(np.diff(factor) > 0)
+
+
+def test_confidence_sets_the_frames_ann_fluctuation() -> None:
+    """Rule 13's arithmetic: with the running statistics of rule 1 fixed, a frame's s_A is scaled by its
+    v / v_bar in both terms of lam* (q = alpha s_A(t); E|D|^2 + alpha^2 (s_A(t) - s_A)); a frame as
+    confident as the recent ones gives rule 1's weight exactly; a flat, noisy frame less ANN weight, a
+    clear one more; off, nothing changes."""
+    rng = np.random.default_rng(3)
+    jitter = rng.normal(0, 1.0, (12, 2))
+    d_ann = [jitter[t] - (jitter[t - 1] if t else 0) for t in range(12)]
+    p = AdaptiveParams(lam_min=0.0, confidence=True)
+    S_C = _gauss(7.6)
+    clear = _gauss(4.0) + 0.02 * rng.standard_normal((85, 85))
+    flat = _gauss(4.0) + 0.2 * rng.standard_normal((85, 85))
+
+    def run(params: AdaptiveParams, last_map: np.ndarray) -> AdaptiveLambda:
+        est = AdaptiveLambda(params, lam_paper=0.92)
+        for t in range(12):
+            est.observe(d_ann[t], 0.5 * d_ann[t], jitter[t], cell_px=1.0)
+            est.weight(clear if t < 11 else last_map, S_C)
+        return est
+
+    plain = run(AdaptiveParams(lam_min=0.0), clear)
+    same = run(p, clear)
+    assert same.last["lam"] == pytest.approx(plain.last["lam"], rel=0.05)
+    noisy = run(p, flat)
+    w2 = peak_width_sq(flat)
+    v = w2 / peak_to_sidelobe_ratio(flat, w2) ** 2
+    v_ratio = v / noisy.mean_v
+    assert noisy.last["v_ratio"] == pytest.approx(v_ratio)
+    assert v_ratio > 5.0  # a tenfold noise level
+    a, s_A, E = noisy.last["alpha"], noisy.last["s_A"], noisy.last["E_D2"]
+    expected = 1.0 - a * s_A * v_ratio / max(E + a * a * s_A * (v_ratio - 1.0), p.d_floor)
+    assert noisy.last["lam_est"] == pytest.approx(max(0.0, expected))
+    assert noisy.last["lam"] < plain.last["lam"]
+    sharp = run(p, _gauss(4.0) + 0.002 * rng.standard_normal((85, 85)))
+    assert sharp.last["v_ratio"] < 0.2 and sharp.last["lam"] > plain.last["lam"]
+    # with the default floor a flat frame goes no lower than the paper's lambda
+    floored = run(AdaptiveParams(confidence=True), flat)
+    assert floored.last["lam"] == pytest.approx(0.92)
+    with pytest.raises(ValueError, match="sidelobe_widths"):
+        AdaptiveParams(sidelobe_widths=0.0)

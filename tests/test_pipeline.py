@@ -353,3 +353,31 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
         else:
             assert runs[True][2] == [8] * 13
             np.testing.assert_array_equal(runs[True][0], runs[False][0])
+
+
+@needs_weights
+def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(original_weights: Path) -> None:
+    """Rule 13 in the tracker (original SiamFC weights): a patch crossing a static scene at 2 px per frame,
+    three frames buried in pixel noise (sigma 60). Clean frames are as confident as their running mean
+    (v / v_bar near 1), the noisy ones several times less; on the first of them lambda (floor lifted)
+    drops below every clean frame's, and the patch is followed throughout (within 3 px). Off, no
+    diagnostics."""
+    images, box = _crossing_patch(speed=2, frames=16)
+    rng = np.random.default_rng(0)
+    for i in (9, 10, 11):
+        images[i] = np.clip(images[i] + rng.normal(0, 60.0, images[i].shape), 0, 255).astype(np.uint8)
+    tracker = build_tracker(
+        "htnn_adaptive", weights=original_weights, record=True, precision="fp32", confidence=True, lam_min=0.0
+    )
+    out, _ = tracker.track(images, box)
+    diag = tracker.diagnostics  # frames 1..15
+    assert all(d.confidence is None for d in diag[:4])  # rule 1's warm-up
+    clean, noisy = diag[4:8], diag[8:11]
+    assert all(0.8 < d.confidence < 1.25 for d in clean)
+    assert all(d.confidence > 2.5 for d in noisy)
+    assert noisy[0].lam < min(d.lam for d in clean) - 0.1
+    truth = box[0] + 2.0 * np.arange(len(images))
+    assert np.abs(out[:, 0] - truth).max() < 3.0
+    off = build_tracker("htnn_adaptive", weights=original_weights, record=True, precision="fp32", lam_min=0.0)
+    off.track(images, box)
+    assert all(d.confidence is None for d in off.diagnostics)

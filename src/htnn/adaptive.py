@@ -246,6 +246,26 @@ Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
     validation split), so the rule runs more than 8 steps on about half their frames (99 and 98 of 199).
     Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
     and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): off.
+Rule 13: the ANN's fluctuation per frame from its response's confidence (``confidence``).
+    Rule 1's s_A is a running mean over the recent frames, so lambda treats every frame's ANN position as
+    equally reliable. It is not: the variance of the position of a peak of height h and curvature width w
+    found in noise of standard deviation sigma scales as w^2 sigma^2 / h^2 (the Cramer-Rao bound of a
+    peak's location, which the argmax attains while the peak stands clear of the noise), and h / sigma is
+    the map's peak-to-sidelobe ratio PSR = (peak - mean of the sidelobes) / their standard deviation,
+    sidelobes being the cells farther than ``sidelobe_widths`` curvature widths from the peak (3, where a
+    Gaussian peak is down to 1 % of its height; a map with less than a tenth of its cells left there
+    says nothing, and the frame counts as typical). So
+    v_t = w_t^2 / PSR_t^2 is the frame's localisation variance up to a constant, and with v_bar its running
+    mean (rule 1's ``memory``) the frame's ANN fluctuation is s_A(t) = s_A v_t / v_bar: the running value
+    where the frame is typical, more where its peak is flat or low against clutter, less where it is sharp
+    and clear. Both terms of lam* move with it: q = alpha s_A(t), and E|D|^2 holds the ANN's fluctuation as
+    alpha^2 s_A (with x_C = (1 - alpha) x_A + alpha c, D = alpha (x_A - c)), so the frame's
+    E|D|^2_t = E|D|^2 + alpha^2 (s_A(t) - s_A), floored at ``d_floor``. lam_min still bounds the map
+    weight, so a flat frame returns toward the paper's lambda and a clear one toward the ANN. Checked
+    against a brute-force simulation (``tests/test_adaptive.py``: a 17 x 17 response upsampled to the
+    grid as the tracker's is): over a 4x range of noise the argmax's mean square error grows 8-fold and
+    v follows it within a factor 1.3, until the noise's own maxima start to win (the ANN is then lost,
+    not noisy, which rules 4 and 8 deal with).
 """
 
 from __future__ import annotations
@@ -281,6 +301,7 @@ __all__ = [
     "agreed_reference",
     "motion_reliability",
     "AdaptiveSteps",
+    "peak_to_sidelobe_ratio",
 ]
 
 
@@ -396,6 +417,10 @@ class AdaptiveParams:
             has to absorb this frame (module docstring); never fewer than the paper's L. Off: -0.26 / -0.34
             Pr / SR against the default on the validation split, -0.10 / -0.09 on the long one.
         steps_max: the most steps rule 12 gives a frame.
+        confidence: rule 13: rule 1's s_A scaled per frame by the ANN map's localisation variance
+            w^2 / PSR^2 against its running mean (module docstring).
+        sidelobe_widths: rule 13's sidelobes are the cells farther than this many curvature widths w
+            from the peak (3: where a Gaussian peak has fallen to 1 % of its height).
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
@@ -443,6 +468,8 @@ class AdaptiveParams:
     adapt_steps: bool = False
     steps_max: int = 32
     lag_tolerance: float = 0.5
+    confidence: bool = False
+    sidelobe_widths: float = 3.0
 
     def __post_init__(self) -> None:
         if not self.memory >= 1.0:
@@ -487,6 +514,8 @@ class AdaptiveParams:
             raise ValueError(f"reference_frames must be >= 1, got {self.reference_frames}")
         if self.shadow not in SHADOW_MODES:
             raise ValueError(f"shadow must be one of {SHADOW_MODES}, got {self.shadow!r}")
+        if not self.sidelobe_widths > 0:
+            raise ValueError(f"sidelobe_widths must be > 0, got {self.sidelobe_widths}")
         if self.steps_max < 1 or not self.lag_tolerance > 0:
             raise ValueError(
                 f"steps_max must be >= 1 and lag_tolerance > 0, got {self.steps_max}, {self.lag_tolerance}"
@@ -717,6 +746,21 @@ def peak_width_sq(S: np.ndarray, step: int = 2, lo: float = 1.0, hi: float = 400
     return float(min(hi, max(lo, 0.5 * (widths[0] + widths[1]))))
 
 
+def peak_to_sidelobe_ratio(S: np.ndarray, w_sq: float, widths: float = 3.0) -> float:
+    """PSR = (peak - mean of the sidelobes) / their standard deviation, sidelobes being the cells farther
+    than ``widths`` x sqrt(``w_sq``) from the argmax (rule 13); inf where the sidelobes are flat, nan
+    where they are less than a tenth of the map."""
+    n0, n1 = S.shape
+    r, c = divmod(int(np.argmax(S)), n1)
+    rows, cols = np.ogrid[:n0, :n1]
+    side = S[(rows - r) ** 2 + (cols - c) ** 2 > widths * widths * w_sq]
+    if side.size < max(2, S.size // 10):
+        return math.nan
+    spread = float(side.std())
+    lift = float(S[r, c]) - float(side.mean())
+    return lift / spread if spread > 0 else math.inf
+
+
 class AdaptiveLambda:
     """Online estimate of the fusion weight (rules 1-2); one instance per tracked sequence."""
 
@@ -731,6 +775,8 @@ class AdaptiveLambda:
         self.mean_acc2 = 0.0  # E|second difference of the ANN track|^2 (cells^2), lag 1
         self.mean_acc2_lag2 = 0.0  # the same at lag 2
         self.track: list[np.ndarray] = []  # last five ANN positions (image pixels)
+        self.mean_v = 0.0  # rule 13: running mean of the localisation variance factor w^2 / PSR^2
+        self.confident_frames = 0  # rule 13: frames behind mean_v
         self.last: dict[str, float] = {}
 
     def _ema(self, old: float, new: float, samples: int) -> float:
@@ -761,6 +807,15 @@ class AdaptiveLambda:
         """lambda for this frame's map fusion (call after :meth:`observe`); ``w_ann_sq`` is
         ``peak_width_sq(S_A)`` when the caller already has it."""
         p = self.params
+        wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
+        v_ratio = 1.0
+        if p.confidence:  # rule 13: this frame's localisation variance against the recent frames'
+            psr = peak_to_sidelobe_ratio(S_A, wa, p.sidelobe_widths)
+            if math.isfinite(psr) and psr > 0:  # else no sidelobes to judge by: a typical frame
+                self.confident_frames += 1
+                v = wa / psr**2
+                self.mean_v = self._ema(self.mean_v, v, self.confident_frames)
+                v_ratio = v / self.mean_v if self.mean_v > 0 else 1.0
         if self.frames < max(p.warmup, 3):
             lam0 = self.lam_paper if p.warmup_lam is None else p.warmup_lam
             self.last = {"lam": lam0}
@@ -768,13 +823,20 @@ class AdaptiveLambda:
         alpha = min(1.0, max(0.0, self.mean_DdA / self.mean_dA2)) if self.mean_dA2 > 0 else 1.0
         m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
         s_A = ann_fluctuation(self.mean_acc2, m2, p.fluctuation)
-        q = alpha * s_A
-        lam_est = optimal_estimate_weight(max(self.mean_D2, p.d_floor), q)
-        wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
+        s_frame = s_A * v_ratio
+        E_D2 = self.mean_D2 + alpha * alpha * (s_frame - s_A)  # rule 13; rule 1 where v_ratio = 1
+        lam_est = optimal_estimate_weight(max(E_D2, p.d_floor), alpha * s_frame)
         wc = peak_width_sq(S_C)
         lam = map_weight_from_estimate_weight(lam_est, wa, wc)
         lam = float(min(p.lam_max, max(p.lam_min, lam)))
-        self.last = {"lam": lam, "lam_est": lam_est, "alpha": alpha, "s_A": s_A, "E_D2": self.mean_D2}
+        self.last = {
+            "lam": lam,
+            "lam_est": lam_est,
+            "alpha": alpha,
+            "s_A": s_A,
+            "E_D2": self.mean_D2,
+            "v_ratio": v_ratio,
+        }
         return lam
 
 

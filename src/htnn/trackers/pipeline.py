@@ -134,6 +134,7 @@ class FrameDiagnostics:
     reported_shadow: bool = False  # rule 10: the box reported is ANN^SiamFC's, not the fused track's
     motion_weight: float | None = None  # rule 11: the factor on nu_M and nu_AM in this frame's drive
     steps: int | None = None  # rule 12: the CANN steps this frame ran (None: the paper's L)
+    confidence: float | None = None  # rule 13: the ANN map's w^2 / PSR^2 against its running mean
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -408,9 +409,16 @@ class HybridTracker(Tracker):
                     reported_shadow=reported_shadow,
                     motion_weight=motion_w,
                     steps=steps,
+                    confidence=self._confidence(),
                 )
             )
         return box
+
+    def _confidence(self) -> float | None:
+        """Rule 13's v / v_bar of this frame (None where the rule is off or lambda was not set)."""
+        if self.adaptive_lambda is None or not self.config.adaptive.confidence:
+            return None
+        return self.adaptive_lambda.last.get("v_ratio")
 
     def _apart(self, loc: tuple[float, float], ann: AnnFrame, reach_sq_cells: float) -> bool:
         """Rule 8: the shadow's centre lies beyond the reach from where the fused choice ``loc`` puts the
