@@ -382,3 +382,39 @@ def test_resolved_parameters_of_each_registry_family():
     assert flynet["response"] == "sigmoid" and flynet["siamfc"]["scale_step"] == 1.05
     assert resolved_parameters("htnn", {"no_such": 1}) is None
     assert resolved_parameters("my_tracker", {}) is None
+
+
+def test_variants_run_a_registry_tracker_under_their_own_label(data, tmp_path, capsys):
+    """``--variant LABEL=NAME:P=V,...``: a registry tracker under its own label with its own parameters,
+    beside the plain one in one run. HTNN decoded with lambda = 1 is ANN^SiamFC (the ANN map alone), so
+    the variant's boxes equal the ``siamfc`` tracker's exactly, and the config beside them names the
+    registry tracker and the parameters; bad variants are refused with the part at fault."""
+    from htnn.cli import main
+    from htnn.evaluation.runner import parse_variant
+
+    assert parse_variant("a=htnn:lambda=1.0, steps=8") == ("a", "htnn", {"lambda": 1.0, "steps": 8})
+    assert parse_variant("b=siamfc") == ("b", "siamfc", {})
+    out = tmp_path / "variants"
+    base = ["eval", "--dataset", "fake", "--root", str(data), "--loader", LOADER, "--out", str(out),
+            "--no-progress"]  # fmt: skip
+    assert main(base + ["--trackers", "siamfc", "--variant", "est1=htnn_est_only:lambda=1.0"]) == 0
+    results = _results(out)
+    est1 = {Path(k).name: v for k, v in results.items() if Path(k).parent.name == "est1"}
+    siamfc = {Path(k).name: v for k, v in results.items() if Path(k).parent.name == "siamfc"}
+    assert len(est1) == 3 and est1 == siamfc
+    cfg = json.loads((out / "results" / "est1" / "config.json").read_text())
+    assert cfg["tracker"]["factory"] == "registry:htnn_est_only"
+    assert cfg["params_given"] == {"lambda": 1.0}
+    assert cfg["resolved"]["config"]["fusion"]["lam"] == 1.0
+    s = json.loads((out / "summary.json").read_text())
+    assert set(s["trackers"]) == {"siamfc", "est1"}
+    capsys.readouterr()
+    for bad, message in (
+        (["--variant", "x=nosuch"], "unknown tracker 'nosuch'"),
+        (["--variant", "x=htnn:lambda"], "variant 'x': expected PARAM=VALUE"),
+        (["--variant", "=htnn"], "expected a variant LABEL=NAME"),
+        (["--trackers", "htnn", "--variant", "htnn=htnn:lambda=1"], "htnn given more than once"),
+        ([], "no trackers"),
+    ):
+        assert main(base + ["--force", *bad]) == 2
+        assert message in capsys.readouterr().err

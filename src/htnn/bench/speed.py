@@ -54,8 +54,14 @@ def run_speed_benchmark(
     precisions: SequenceABC[str] = ("auto",),
     threads: int | None = None,
     overrides: dict[str, Any] | None = None,
+    variants: SequenceABC[tuple[str, str, dict[str, Any]]] = (),
 ) -> list[dict]:
     """Records ``{"tracker", "precision", "fps", "success_rate", "dtype", "frames", "seconds", ...}``.
+
+    ``variants`` are ``(label, registry name, params)`` (``htnn.evaluation.runner.parse_variant``):
+    registry trackers under their own labels with their own parameters over ``overrides``, timed in the
+    same interleaved run as ``trackers`` (two settings of one tracker side by side); their records carry
+    ``"base"`` and ``"params"``.
 
     ``precision`` is the mean precision at 20 px over the sequences (the toolkit's metric), ``dtype`` the
     network's arithmetic (bf16, fp32 or int8), ``fps`` tracked frames (after the first) per second, end to end
@@ -77,10 +83,19 @@ def run_speed_benchmark(
     if weights is None:
         weights = shared_weights()
     precisions = list(dict.fromkeys(resolve_precision(p) for p in precisions))  # "auto" -> what runs
-    keys = [(name, dtype) for dtype in precisions for name in trackers]
+    setups = {name: (name, {}) for name in trackers}
+    for label, name, params in variants:
+        if label in setups:
+            raise ValueError(f"tracker label {label!r} given twice")
+        setups[label] = (name, dict(params))
+    if not setups:
+        raise ValueError("no trackers to time")
+    keys = [(label, dtype) for dtype in precisions for label in setups]
     built = {
-        f"{name}|{dtype}": build_tracker(name, weights=weights, precision=dtype, **(overrides or {}))
-        for name, dtype in keys
+        f"{label}|{dtype}": build_tracker(
+            setups[label][0], weights=weights, precision=dtype, **{**(overrides or {}), **setups[label][1]}
+        )
+        for label, dtype in keys
     }
     frames = 0
     seconds = dict.fromkeys(built, 0.0)
@@ -111,21 +126,30 @@ def run_speed_benchmark(
                 "threads": torch.get_num_threads(),
             }
         )
+        if name not in trackers:
+            records[-1].update(base=setups[name][0], params=setups[name][1])
     return records
 
 
-def format_speed_table(records: list[dict]) -> str:
+def format_speed_table(records: list[dict], baseline: str = "siamfc") -> str:
+    """One row per tracker and dtype; the last column is its time per frame against ``baseline``'s
+    (same dtype) less one, e.g. +10.0% for a tracker a tenth slower. Variants list their parameters."""
+    head = f"cost vs {baseline}"
+    width = max(16, *(len(r["tracker"]) for r in records)) if records else 16
     lines = [
-        f"{'tracker':>16} {'dtype':>5} {'fps':>7} {'Pr@20':>6} {'SR@0.5':>6} {'frames':>7} "
-        f"{'cost vs siamfc':>15}"
+        f"{'tracker':>{width}} {'dtype':>5} {'fps':>7} {'Pr@20':>6} {'SR@0.5':>6} {'frames':>7} {head:>15}"
     ]
-    base = {r["dtype"]: r["fps"] for r in records if r["tracker"] == "siamfc"}
+    base = {r["dtype"]: r["fps"] for r in records if r["tracker"] == baseline}
     for r in records:
         extra = ""
-        if r["dtype"] in base and r["tracker"] != "siamfc":
+        if r["dtype"] in base and r["tracker"] != baseline:
             extra = f"{base[r['dtype']] / r['fps'] - 1:+.1%}"
+        setting = ""
+        if "base" in r:
+            params = ",".join(f"{k}={v}" for k, v in r["params"].items())
+            setting = f"  ({r['base']}{': ' + params if params else ''})"
         lines.append(
-            f"{r['tracker']:>16} {r['dtype']:>5} {r['fps']:>7.1f} {r['precision']:>6.3f} "
-            f"{r['success_rate']:>6.3f} {r['frames']:>7d} {extra:>15}"
+            f"{r['tracker']:>{width}} {r['dtype']:>5} {r['fps']:>7.1f} {r['precision']:>6.3f} "
+            f"{r['success_rate']:>6.3f} {r['frames']:>7d} {extra:>15}{setting}"
         )
     return "\n".join(lines)

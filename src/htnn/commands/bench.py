@@ -48,6 +48,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     s.add_argument("--json", type=Path, default=None, help="write records {tracker, precision, fps, ...}")
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="PARAM=VALUE")
+    s.add_argument(
+        "--variant",
+        dest="variants",
+        action="append",
+        default=[],
+        metavar="LABEL=NAME:P=V,...",
+        help="a registry tracker under its own label with its own parameters (over --set), timed in the "
+        "same interleaved run, repeatable: e.g. --variant steps=htnn_adaptive:adapt_steps=true",
+    )
+    s.add_argument(
+        "--baseline",
+        default="siamfc",
+        help="the tracker or variant label the cost column is measured against (default siamfc)",
+    )
     s.set_defaults(func=run_speed)
 
 
@@ -81,7 +95,7 @@ def run_cann(args: argparse.Namespace) -> int:
 
 def run_speed(args: argparse.Namespace) -> int:
     from htnn.bench.speed import format_speed_table, run_speed_benchmark
-    from htnn.evaluation.runner import parse_assignments
+    from htnn.evaluation.runner import parse_assignments, parse_variant
     from htnn.siamfc.network import PRECISIONS, resolve_precision
 
     named = {"both": "bf16,fp32", "all": ",".join(PRECISIONS), "auto": resolve_precision("auto")}
@@ -90,16 +104,22 @@ def run_speed(args: argparse.Namespace) -> int:
     if bad:
         known = ", ".join(PRECISIONS)
         raise SystemExit(f"htnn bench speed: unknown precision {bad[0]!r}; use {known}, both or all")
-    records = run_speed_benchmark(
-        trackers=[t for t in args.trackers.split(",") if t],
-        weights=args.weights,
-        sequences=args.sequences,
-        max_frames=args.max_frames,
-        precisions=precisions,
-        threads=args.threads,
-        overrides=parse_assignments(args.overrides),
-    )
-    print(format_speed_table(records))
+    try:
+        variants = [parse_variant(v) for v in args.variants]
+        overrides = parse_assignments(args.overrides)
+        records = run_speed_benchmark(
+            trackers=[t for t in args.trackers.split(",") if t],
+            weights=args.weights,
+            sequences=args.sequences,
+            max_frames=args.max_frames,
+            precisions=precisions,
+            threads=args.threads,
+            overrides=overrides,
+            variants=variants,
+        )
+    except ValueError as exc:
+        raise SystemExit(f"htnn bench speed: {exc}") from None
+    print(format_speed_table(records, baseline=args.baseline))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(records, indent=2))

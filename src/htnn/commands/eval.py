@@ -12,12 +12,19 @@ def _csv_list(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
 
-def parse_trackers(tokens: list[str], params: dict, weights: str | None) -> list:
+def parse_trackers(
+    tokens: list[str], params: dict, weights: str | None, variants: list[str] | None = None
+) -> list:
     """Tracker tokens: a registry name (``htnn``), an import path (``pkg.mod:factory``) or
-    ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``."""
-    from htnn.evaluation.runner import TrackerSpec
+    ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``.
+    ``variants`` (``LABEL=NAME:P=V,...``, see ``parse_variant``) add registry trackers under their own
+    labels, their parameters over ``params``. Labels must be distinct."""
+    from htnn.evaluation.runner import TrackerSpec, parse_variant
 
     specs = []
+    for text in variants or ():
+        label, name, own = parse_variant(text)
+        specs.append(TrackerSpec(label, None, {**params, **own}, weights, base=name))
     for tok in tokens:
         label, sep, target = tok.partition("=")
         if not sep:
@@ -28,6 +35,12 @@ def parse_trackers(tokens: list[str], params: dict, weights: str | None) -> list
             raise ValueError(f"a tracker label needs an import path target 'mod:factory', got {tok!r}")
         else:
             specs.append(TrackerSpec(target, None, dict(params), weights))
+    labels = [spec.name for spec in specs]
+    twice = sorted({label for label in labels if labels.count(label) > 1})
+    if twice:
+        raise ValueError(f"tracker labels must be distinct, {', '.join(twice)} given more than once")
+    if not specs:
+        raise ValueError("no trackers: give --trackers and/or --variant")
     return specs
 
 
@@ -45,9 +58,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--root", required=True, help="benchmark root folder")
     p.add_argument(
         "--trackers",
-        required=True,
+        default=[],
         type=_csv_list,
         help="comma-separated tracker names, import paths 'mod:factory', or LABEL=mod:factory",
+    )
+    p.add_argument(
+        "--variant",
+        dest="variants",
+        action="append",
+        default=[],
+        metavar="LABEL=NAME:P=V,...",
+        help="a registry tracker under its own label with its own parameters (over --set), repeatable: "
+        "e.g. --variant steps=htnn_adaptive:adapt_steps=true runs beside --trackers htnn_adaptive",
     )
     p.add_argument("--weights", default=None, help="SiamFC checkpoint (.pth) passed to every tracker")
     p.add_argument("--out", required=True, help="output folder")
@@ -118,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
         print("htnn eval: --stride and --workers must be >= 1", file=sys.stderr)
         return 2
     try:
-        trackers = parse_trackers(args.trackers, params, args.weights)
+        trackers = parse_trackers(args.trackers, params, args.weights, args.variants)
     except ValueError as exc:
         print(f"htnn eval: {exc}", file=sys.stderr)
         return 2

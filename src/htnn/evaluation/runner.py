@@ -59,6 +59,7 @@ __all__ = [
     "evaluate_results",
     "parse_value",
     "parse_assignments",
+    "parse_variant",
     "sha256_file",
     "atomic_write_text",
     "result_paths",
@@ -108,6 +109,26 @@ def parse_assignments(items: Iterable[str] | None) -> dict[str, Any]:
             raise ValueError(f"empty parameter name in {item!r}")
         out[key.strip()] = parse_value(value)
     return out
+
+
+def parse_variant(text: str) -> tuple[str, str, dict[str, Any]]:
+    """``"LABEL=NAME:P=V,P=V"`` -> ``(LABEL, NAME, {P: V, ...})``: a registry tracker under its own label
+    with its own parameters (``"LABEL=NAME"`` for none), so two settings of one tracker can run side by
+    side. Raises ValueError naming the part at fault."""
+    from htnn.trackers.registry import tracker_names
+
+    label, sep, rest = text.partition("=")
+    name, _, assignments = rest.partition(":")
+    label, name = label.strip(), name.strip()
+    if not sep or not label or not name:
+        raise ValueError(f"expected a variant LABEL=NAME[:PARAM=VALUE,...], got {text!r}")
+    if name not in tracker_names():
+        raise ValueError(f"variant {label!r}: unknown tracker {name!r}; known: {', '.join(tracker_names())}")
+    try:
+        params = parse_assignments(a for a in assignments.split(",") if a.strip())
+    except ValueError as exc:
+        raise ValueError(f"variant {label!r}: {exc}") from None
+    return label, name, params
 
 
 def sha256_file(path: str | os.PathLike) -> str:
@@ -204,22 +225,24 @@ def absent_mask(seq: Any) -> np.ndarray | None:
 class TrackerSpec:
     """How to build one tracker in any process.
 
-    ``factory`` is ``None`` (``name`` is a ``htnn.trackers.registry`` name), an import path
-    ``"module:attr"``, or a module-level callable; it is called as ``factory(weights=..., **params)``
-    (``weights`` only when given). ``name`` labels the result directory.
+    ``factory`` is ``None`` (``name``, or ``base`` where given, is a ``htnn.trackers.registry`` name), an
+    import path ``"module:attr"``, or a module-level callable; it is called as
+    ``factory(weights=..., **params)`` (``weights`` only when given). ``name`` labels the result
+    directory; ``base`` lets a labelled variant of a registry tracker (``parse_variant``) run beside it.
     """
 
     name: str
     factory: str | Callable[..., Any] | None = None
     params: dict[str, Any] = field(default_factory=dict)
     weights: str | None = None
+    base: str | None = None
 
     def build(self) -> Any:
         kwargs = dict(self.params)
         if self.factory is None:
             from htnn.trackers.registry import build_tracker
 
-            return build_tracker(self.name, weights=self.weights, **kwargs)
+            return build_tracker(self.base or self.name, weights=self.weights, **kwargs)
         fn = _import_path(self.factory) if isinstance(self.factory, str) else self.factory
         if self.weights is not None:
             kwargs["weights"] = self.weights
@@ -228,7 +251,7 @@ class TrackerSpec:
     def describe(self) -> dict[str, Any]:
         fac = self.factory
         if fac is None:
-            fac_s = f"registry:{self.name}"
+            fac_s = f"registry:{self.base or self.name}"
         elif isinstance(fac, str):
             fac_s = fac
         else:
@@ -647,7 +670,7 @@ def _resolved(spec: TrackerSpec) -> dict[str, Any] | None:
         return None
     from htnn.trackers.registry import resolved_parameters
 
-    resolved = resolved_parameters(spec.name, spec.params)
+    resolved = resolved_parameters(spec.base or spec.name, spec.params)
     files = {
         k: sha256_file(v)
         for k, v in sorted(spec.params.items())
