@@ -246,6 +246,7 @@ Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
     validation split), so the rule runs more than 8 steps on about half their frames (99 and 98 of 199).
     Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
     and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): off.
+
 Rule 13: the ANN's fluctuation per frame from its response's confidence (``confidence``).
     Rule 1's s_A is a running mean over the recent frames, so lambda treats every frame's ANN position as
     equally reliable. It is not: the variance of the position of a peak of height h and curvature width w
@@ -265,7 +266,10 @@ Rule 13: the ANN's fluctuation per frame from its response's confidence (``confi
     against a brute-force simulation (``tests/test_adaptive.py``: a 17 x 17 response upsampled to the
     grid as the tracker's is): over a 4x range of noise the argmax's mean square error grows 8-fold and
     v follows it within a factor 1.3, until the noise's own maxima start to win (the ANN is then lost,
-    not noisy, which rules 4 and 8 deal with).
+    not noisy, which rules 4 and 8 deal with). Measured (fp32, the tuning splits): -0.20 / -0.20 Pr / SR
+    against the default on the validation split (its 120 fps group -0.0 / -0.6) and +0.29 / +0.38 on the
+    long one (its 10 fps group +1.8 / +1.6, its 60 fps group -0.9 / +0.7): a group of each split more
+    than half a point lower, so off.
 """
 
 from __future__ import annotations
@@ -417,11 +421,13 @@ class AdaptiveParams:
             has to absorb this frame (module docstring); never fewer than the paper's L. Off: -0.26 / -0.34
             Pr / SR against the default on the validation split, -0.10 / -0.09 on the long one.
         steps_max: the most steps rule 12 gives a frame.
+        lag_tolerance: rule 12's target for the lag left after the frame (cells).
         confidence: rule 13: rule 1's s_A scaled per frame by the ANN map's localisation variance
-            w^2 / PSR^2 against its running mean (module docstring).
+            w^2 / PSR^2 against its running mean (module docstring). Off: -0.20 / -0.20 Pr / SR against the
+            default on the validation split, +0.29 / +0.38 on the long one, a group of each lower by more
+            than half a point.
         sidelobe_widths: rule 13's sidelobes are the cells farther than this many curvature widths w
             from the peak (3: where a Gaussian peak has fallen to 1 % of its height).
-        lag_tolerance: rule 12's target for the lag left after the frame (cells).
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
             bump's reach), the fused tracker takes ANN^SiamFC's size (target size and crop sizes) after
             each frame. No effect without an always-on shadow. Off: -0.4 / -0.3 on the validation split.

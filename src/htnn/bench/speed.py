@@ -111,11 +111,11 @@ def run_speed_benchmark(
             prec[k].append(m.precision)
             succ[k].append(m.success_rate)
     records = []
-    for name, dtype in keys:
-        k = f"{name}|{dtype}"
+    for label, dtype in keys:
+        k = f"{label}|{dtype}"
         records.append(
             {
-                "tracker": name,
+                "tracker": label,
                 "precision": float(np.nanmean(prec[k])),
                 "fps": frames / seconds[k] if seconds[k] > 0 else float("nan"),
                 "success_rate": float(np.nanmean(succ[k])),
@@ -126,8 +126,8 @@ def run_speed_benchmark(
                 "threads": torch.get_num_threads(),
             }
         )
-        if name not in trackers:
-            records[-1].update(base=setups[name][0], params=setups[name][1])
+        if label not in trackers:  # a variant
+            records[-1].update(base=setups[label][0], params=setups[label][1])
     return records
 
 
