@@ -18,7 +18,7 @@ def parse_trackers(
     """Tracker tokens: a registry name (``htnn``), an import path (``pkg.mod:factory``) or
     ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``.
     ``variants`` (``LABEL=NAME:P=V,...``, see ``parse_variant``) add registry trackers under their own
-    labels, their parameters over ``params``. Labels must be distinct."""
+    labels, their parameters over ``params`` (``run_evaluation`` refuses a label given twice)."""
     from htnn.evaluation.runner import TrackerSpec, parse_variant
 
     specs = []
@@ -35,12 +35,6 @@ def parse_trackers(
             raise ValueError(f"a tracker label needs an import path target 'mod:factory', got {tok!r}")
         else:
             specs.append(TrackerSpec(target, None, dict(params), weights))
-    labels = [spec.name for spec in specs]
-    twice = sorted({label for label in labels if labels.count(label) > 1})
-    if twice:
-        raise ValueError(f"tracker labels must be distinct, {', '.join(twice)} given more than once")
-    if not specs:
-        raise ValueError("no trackers: give --trackers and/or --variant")
     return specs
 
 
