@@ -767,6 +767,11 @@ def peak_to_sidelobe_ratio(S: np.ndarray, w_sq: float, widths: float = 3.0) -> f
     return lift / spread if spread > 0 else math.inf
 
 
+def _running_mean(old: float, new: float, samples: int, rate: float) -> float:
+    """The plain mean while fewer than 1 / ``rate`` samples exist, an EMA of rate ``rate`` afterwards."""
+    return old + max(rate, 1.0 / samples) * (new - old)
+
+
 class AdaptiveLambda:
     """Online estimate of the fusion weight (rules 1-2); one instance per tracked sequence."""
 
@@ -786,9 +791,7 @@ class AdaptiveLambda:
         self.last: dict[str, float] = {}
 
     def _ema(self, old: float, new: float, samples: int) -> float:
-        # plain mean while fewer than `memory` samples exist, EMA afterwards
-        rate = max(self.rate, 1.0 / samples)
-        return old + rate * (new - old)
+        return _running_mean(old, new, samples, self.rate)
 
     def observe(
         self, d_ann: np.ndarray, d_cann: np.ndarray, ann_image_pos: np.ndarray, cell_px: float
@@ -862,8 +865,8 @@ class AdaptiveSteps:
         self.mean_ee = 0.0  # E|e|^2
         self.mean_steps = float(paper_steps)  # L_bar: the steps the frames behind alpha_bar ran
 
-    def _in_model(self, e: np.ndarray) -> bool:
-        e2 = float(e @ e)
+    def _in_model(self, e2: float) -> bool:
+        """``e2`` = |e|^2: a displacement within the bump's reach and above the tolerance."""
         return self.params.lag_tolerance**2 < e2 <= self.reach_sq
 
     def lag_fraction(self) -> float | None:
@@ -875,26 +878,28 @@ class AdaptiveSteps:
     def steps(self, e: np.ndarray) -> int:
         """L for a frame whose drive peak lies ``e`` cells from the state's peak."""
         e = np.asarray(e, float)
+        e2 = float(e @ e)
         alpha = self.lag_fraction()
-        if alpha is None or not self._in_model(e) or alpha <= 0.0:
+        if alpha is None or not self._in_model(e2) or alpha <= 0.0:
             return self.paper_steps
         cap = max(self.paper_steps, self.params.steps_max)
         if alpha >= 1.0:  # no convergence measured at all: the model's answer is unbounded
             return cap
         tol = self.params.lag_tolerance
-        need = self.mean_steps * math.log(tol / math.sqrt(float(e @ e))) / math.log(alpha)
+        need = self.mean_steps * math.log(tol / math.sqrt(e2)) / math.log(alpha)
         return int(min(cap, max(self.paper_steps, math.ceil(need - 1e-9))))
 
     def observe(self, e: np.ndarray, lag: np.ndarray, steps: int) -> None:
         """After the frame: ``lag`` = ANN peak minus CANN peak (cells) after ``steps`` steps from ``e``."""
         e, lag = np.asarray(e, float), np.asarray(lag, float)
-        if not self._in_model(e):
+        e2 = float(e @ e)
+        if not self._in_model(e2):
             return
         self.samples += 1
-        r = max(self.rate, 1.0 / self.samples)  # plain mean first, EMA once `memory` samples exist
-        self.mean_De += r * (float(lag @ e) - self.mean_De)
-        self.mean_ee += r * (float(e @ e) - self.mean_ee)
-        self.mean_steps += r * (steps - self.mean_steps)
+        n, rate = self.samples, self.rate
+        self.mean_De = _running_mean(self.mean_De, float(lag @ e), n, rate)
+        self.mean_ee = _running_mean(self.mean_ee, e2, n, rate)
+        self.mean_steps = _running_mean(self.mean_steps, steps, n, rate)
 
 
 def accept_remote_peak(
