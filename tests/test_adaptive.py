@@ -513,7 +513,7 @@ def test_confidence_sets_the_frames_ann_fluctuation() -> None:
             est.weight(clear if t < 11 else last_map, S_C)
         return est
 
-    plain = run(AdaptiveParams(lam_min=0.0), clear)
+    plain = run(AdaptiveParams(lam_min=0.0, confidence=False), clear)
     same = run(p, clear)
     assert same.last["lam"] == pytest.approx(plain.last["lam"], rel=0.05)
     noisy = run(p, flat)

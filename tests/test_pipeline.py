@@ -333,7 +333,7 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
     bump's reach) per frame, the CANN driven by the ANN response alone and not transported, so the bump
     has the whole displacement to absorb. With the rule the frames run more steps than the paper's 8 once
     the lag is measured, and the CANN's peak lags the ANN's by less; a patch at rest keeps 8 steps on every
-    frame and the default's boxes exactly."""
+    frame and the boxes of the rule off exactly."""
     weights = _random_weights(tmp_path)
     for speed in (3, 0):
         images, box = _crossing_patch(speed, frames=14)
@@ -378,6 +378,9 @@ def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(origin
     assert noisy[0].lam < min(d.lam for d in clean) - 0.1
     truth = box[0] + 2.0 * np.arange(len(images))
     assert np.abs(out[:, 0] - truth).max() < 3.0
-    off = build_tracker("htnn_adaptive", weights=original_weights, record=True, precision="fp32", lam_min=0.0)
+    off = build_tracker(
+        "htnn_adaptive", weights=original_weights, record=True, precision="fp32", confidence=False,
+        lam_min=0.0,
+    )  # fmt: skip
     off.track(images, box)
     assert all(d.confidence is None for d in off.diagnostics)

@@ -245,7 +245,8 @@ Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
     fraction is large (alpha_bar 0.67 and 0.96 at the end of Synth_Val_000019 and 000060 of the long
     validation split), so the rule runs more than 8 steps on about half their frames (99 and 98 of 199).
     Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
-    and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): off.
+    and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): alone,
+    off; with rule 13, on by default (below).
 
 Rule 13: the ANN's fluctuation per frame from its response's confidence (``confidence``).
     Rule 1's s_A is a running mean over the recent frames, so lambda treats every frame's ANN position as
@@ -269,7 +270,15 @@ Rule 13: the ANN's fluctuation per frame from its response's confidence (``confi
     not noisy, which rules 4 and 8 deal with). Measured (fp32, the tuning splits): -0.20 / -0.20 Pr / SR
     against the default on the validation split (its 120 fps group -0.0 / -0.6) and +0.29 / +0.38 on the
     long one (its 10 fps group +1.8 / +1.6, its 60 fps group -0.9 / +0.7): a group of each split more
-    than half a point lower, so off.
+    than half a point lower, so alone, off.
+
+Rules 12 and 13 together: on by default (``adapt_steps`` and ``confidence``, fourteenth session).
+    Rule 13 lowers the ANN's weight on frames whose peak is flat or buried in clutter, which leaves more of
+    the displacement to the bump; rule 12 gives the bump the steps to absorb the lag that leaves. Screened
+    both on under the same declared rule (fp32, against the previous default): -0.22 / -0.22 Pr / SR on the
+    validation split (no frame-rate or camera group lower by more than half a point; its 30 fps SR -0.45
+    the nearest) and +0.41 / +0.50 on the long one (10 fps +2.1 / +1.9; 120 fps Pr -0.36 the lowest):
+    +0.19 / +0.28 summed, no group below, so adopted (``docs/results/adaptive/README.md``).
 """
 
 from __future__ import annotations
@@ -418,14 +427,15 @@ class AdaptiveParams:
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
         adapt_steps: rule 12: the CANN's steps per frame L from the one-step lag of the displacement the bump
-            has to absorb this frame (module docstring); never fewer than the paper's L. Off: -0.26 / -0.34
-            Pr / SR against the default on the validation split, -0.10 / -0.09 on the long one.
+            has to absorb this frame (module docstring); never fewer than the paper's L. On by default
+            with ``confidence`` (the two together: +0.19 / +0.28 Pr / SR summed over the tuning splits
+            against both off); alone -0.26 / -0.34 on the validation split, -0.10 / -0.09 on the long one.
         steps_max: the most steps rule 12 gives a frame.
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
         confidence: rule 13: rule 1's s_A scaled per frame by the ANN map's localisation variance
-            w^2 / PSR^2 against its running mean (module docstring). Off: -0.20 / -0.20 Pr / SR against the
-            default on the validation split, +0.29 / +0.38 on the long one, a group of each lower by more
-            than half a point.
+            w^2 / PSR^2 against its running mean (module docstring). On by default with ``adapt_steps``;
+            alone -0.20 / -0.20 Pr / SR against both off on the validation split, +0.29 / +0.38 on the long
+            one, a group of each lower by more than half a point.
         sidelobe_widths: rule 13's sidelobes are the cells farther than this many curvature widths w
             from the peak (3: where a Gaussian peak has fallen to 1 % of its height).
         share_size: rule 9: while the two tracks of rule 8 agree (``shadow="always"``, centres within the
@@ -471,10 +481,10 @@ class AdaptiveParams:
     report: str = "fused"
     retest_on_jump: bool = False
     motion_weight: bool = False
-    adapt_steps: bool = False
+    adapt_steps: bool = True
     steps_max: int = 32
     lag_tolerance: float = 0.5
-    confidence: bool = False
+    confidence: bool = True
     sidelobe_widths: float = 3.0
 
     def __post_init__(self) -> None:
