@@ -421,6 +421,65 @@ def test_adaptive_steps_follow_the_one_step_lag() -> None:
         AdaptiveParams(steps_max=0)
 
 
+def test_mse_lag_target_minimises_the_cann_estimates_squared_error() -> None:
+    """Rule 12 with ``lag_target="mse"``: against a brute-force search over the integer L of the model's
+    squared error alpha_L^2 (|e|^2 - s) + (1 - alpha_L)^2 s (alpha_L = alpha_bar^(L / L_bar)), the rule's
+    L is the minimiser or one step past it wherever the tolerance does not bind; where it binds (small s)
+    the tolerance's L; where the noise covers the displacement (s >= |e|^2) the paper's L; no noise
+    known, the tolerance's L."""
+    e = np.array([4.0, 3.0])  # 5 cells, inside the reach
+    tolerance = _steps_rule(e, 0.6 * e)
+    base = tolerance.steps(e)
+    a_cells = CANNParams().a * 85 / (2 * np.pi)
+    rule = AdaptiveSteps(AdaptiveParams(lag_target="mse"), 8, 2 * a_cells**2)
+    for _ in range(3):
+        rule.observe(e, 0.6 * e, 8)
+    assert rule.steps(e) == base and rule.steps(e, None) == base
+
+    def error(L: int, s: float) -> float:
+        alpha = 0.6 ** (L / 8)
+        return alpha**2 * (25.0 - s) + (1 - alpha) ** 2 * s
+
+    checked = 0
+    for s in (1.0, 2.0, 4.0, 8.0, 15.0):
+        L = rule.steps(e, s)
+        best = min(range(8, 33), key=lambda k: error(k, s))
+        if s / 25.0 > 0.5 / 5.0:  # the noise's target lies above the tolerance's
+            assert best <= L <= best + 1, (s, L, best)
+            assert L < base
+            checked += 1
+        else:
+            assert L == base
+    assert checked >= 3
+    assert rule.steps(e, 0.3) == base  # small noise: the tolerance binds
+    assert rule.steps(e, 25.0) == 8 and rule.steps(e, 40.0) == 8  # the noise covers the displacement
+    with pytest.raises(ValueError, match="lag_target"):
+        AdaptiveParams(lag_target="mean")
+
+
+def test_frame_fluctuation_is_rule_13s_before_the_frame() -> None:
+    """The frame fluctuation rule 12's MSE target reads is s_A v_t / v_bar from the frames before: None in
+    the warm-up; taking rule 13's ratio before the frame (``observe_confidence``) leaves lambda exactly
+    as computing it in ``weight``."""
+    rng = np.random.default_rng(5)
+    jitter = rng.normal(0, 1.0, (12, 2))
+    d_ann = [jitter[t] - (jitter[t - 1] if t else 0) for t in range(12)]
+    maps = [_gauss(4.0) + rng.uniform(0.01, 0.2) * rng.standard_normal((85, 85)) for _ in range(12)]
+    S_C = _gauss(7.6)
+    inline, early = AdaptiveLambda(AdaptiveParams(), 0.92), AdaptiveLambda(AdaptiveParams(), 0.92)
+    for t in range(12):
+        v = early.observe_confidence(maps[t], peak_width_sq(maps[t]))
+        s = early.frame_fluctuation()
+        if t < 5:
+            assert s is None
+        else:
+            assert s == pytest.approx(early.last["s_A"] * v)  # the running s_A after the frame before
+        for est in (inline, early):
+            est.observe(d_ann[t], 0.5 * d_ann[t], jitter[t], cell_px=1.0)
+        assert early.weight(maps[t], S_C) == inline.weight(maps[t], S_C)
+        assert early.last == inline.last
+
+
 def test_adaptive_steps_remove_the_lag_of_the_real_cann() -> None:
     """Rule 12 against the CANN's own dynamics: a bump at the grid centre, a Gaussian drive (sd 3 cells)
     e cells away, the rule fed with the CANN's integer-peak lag after the paper's 8 steps. With the

@@ -244,6 +244,13 @@ Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
     frames in the model's domain have been seen, the paper's L. On tracked sequences the measured lag
     fraction is large (alpha_bar 0.67 and 0.96 at the end of Synth_Val_000019 and 000060 of the long
     validation split), so the rule runs more than 8 steps on about half their frames (99 and 98 of 199).
+    The lag target ``lag_target="mse"`` (an option, declared for a screen in the fifteenth session): of
+    e = Delta + n, the ANN peak's noise n (variance s, both axes) is not a displacement to absorb. After
+    L steps the estimate is x_0 + (1 - alpha_L) e, its squared error alpha_L^2 |Delta|^2 + (1 - alpha_L)^2 s
+    (Eq. sigma_C's bias and variance terms), least at alpha_L = s / (|Delta|^2 + s) = s / |e|^2 with
+    |Delta|^2 estimated by |e|^2 - s. So the target is max(tol / |e|, s / |e|^2): no more steps than make
+    the bump follow the noise more than they remove lag, and where s >= |e|^2 the paper's L. s is rule 13's
+    frame fluctuation s_A v_t / v_bar, s_A from the frames before (0 until rule 1 has statistics).
     Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
     and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): alone,
     off; with rule 13, on by default (below).
@@ -323,6 +330,8 @@ ALIGN_MODELS = ("translation", "affine")
 SHADOW_MODES = ("always", "on_demand")
 ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
+#: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
+LAG_TARGETS = ("tolerance", "mse")
 REPORTS = ("fused", "likelier")
 SCORE_REFERENCES = ("first", "agreed")
 
@@ -432,6 +441,10 @@ class AdaptiveParams:
             against both off); alone -0.26 / -0.34 on the validation split, -0.10 / -0.09 on the long one.
         steps_max: the most steps rule 12 gives a frame.
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
+        lag_target: rule 12's target lag fraction: ``"tolerance"`` (tol / |e|) or ``"mse"`` (also no
+            lower than s / |e|^2, s the frame's ANN fluctuation: where the CANN's squared error
+            alpha^2 |Delta|^2 + (1 - alpha)^2 s is least; module docstring). Declared for a screen in the
+            fifteenth session.
         confidence: rule 13: rule 1's s_A scaled per frame by the ANN map's localisation variance
             w^2 / PSR^2 against its running mean (module docstring). On by default with ``adapt_steps``;
             alone -0.20 / -0.20 Pr / SR against both off on the validation split, +0.29 / +0.38 on the long
@@ -484,6 +497,7 @@ class AdaptiveParams:
     adapt_steps: bool = True
     steps_max: int = 32
     lag_tolerance: float = 0.5
+    lag_target: str = "tolerance"
     confidence: bool = True
     sidelobe_widths: float = 3.0
 
@@ -536,6 +550,8 @@ class AdaptiveParams:
             raise ValueError(
                 f"steps_max must be >= 1 and lag_tolerance > 0, got {self.steps_max}, {self.lag_tolerance}"
             )
+        if self.lag_target not in LAG_TARGETS:
+            raise ValueError(f"lag_target must be one of {LAG_TARGETS}, got {self.lag_target!r}")
         if self.fluctuation not in FLUCTUATION_ESTIMATORS:
             raise ValueError(f"fluctuation must be one of {FLUCTUATION_ESTIMATORS}, got {self.fluctuation!r}")
 
@@ -798,6 +814,8 @@ class AdaptiveLambda:
         self.track: list[np.ndarray] = []  # last five ANN positions (image pixels)
         self.mean_v = 0.0  # rule 13: running mean of the localisation variance factor w^2 / PSR^2
         self.confident_frames = 0  # rule 13: frames behind mean_v
+        self.v_ratio = 1.0  # rule 13: this frame's v_t / v_bar
+        self._v_frame = -1  # the value of ``frames`` when v_ratio was last taken
         self.last: dict[str, float] = {}
 
     def _ema(self, old: float, new: float, samples: int) -> float:
@@ -822,26 +840,48 @@ class AdaptiveLambda:
             acc = (x[-1] - 2 * x[-3] + x[-5]) / cell
             self.mean_acc2_lag2 = self._ema(self.mean_acc2_lag2, float(acc @ acc), self.frames - 4)
 
+    def observe_confidence(self, S_A: np.ndarray, w_ann_sq: float) -> float:
+        """Rule 13, once per frame: v_t / v_bar for the ANN map ``S_A`` of squared curvature width
+        ``w_ann_sq`` (1 without ``confidence``, or where the map has no sidelobes to judge by)."""
+        self.v_ratio = 1.0
+        if self.params.confidence:  # this frame's localisation variance against the recent frames'
+            psr = peak_to_sidelobe_ratio(S_A, w_ann_sq, self.params.sidelobe_widths)
+            if math.isfinite(psr) and psr > 0:
+                self.confident_frames += 1
+                v = w_ann_sq / psr**2
+                self.mean_v = self._ema(self.mean_v, v, self.confident_frames)
+                self.v_ratio = v / self.mean_v if self.mean_v > 0 else 1.0
+        self._v_frame = self.frames
+        return self.v_ratio
+
+    def _fluctuation(self) -> float:
+        """Rule 1's s_A from the statistics observed so far."""
+        m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
+        return ann_fluctuation(self.mean_acc2, m2, self.params.fluctuation)
+
+    def frame_fluctuation(self) -> float | None:
+        """This frame's ANN fluctuation s_A v_t / v_bar (cells^2, rule 13) from the frames before it, for
+        rule 12 before the frame is integrated (after :meth:`observe_confidence`, before :meth:`observe`);
+        None while rule 1 has no statistics."""
+        if self.frames < max(self.params.warmup, 3):
+            return None
+        return self._fluctuation() * self.v_ratio
+
     def weight(self, S_A: np.ndarray, S_C: np.ndarray, w_ann_sq: float | None = None) -> float:
         """lambda for this frame's map fusion (call after :meth:`observe`); ``w_ann_sq`` is
-        ``peak_width_sq(S_A)`` when the caller already has it."""
+        ``peak_width_sq(S_A)`` when the caller already has it. Rule 13's ratio is this frame's where
+        :meth:`observe_confidence` ran since the last :meth:`observe`, else computed here."""
         p = self.params
         wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
-        v_ratio = 1.0
-        if p.confidence:  # rule 13: this frame's localisation variance against the recent frames'
-            psr = peak_to_sidelobe_ratio(S_A, wa, p.sidelobe_widths)
-            if math.isfinite(psr) and psr > 0:  # else no sidelobes to judge by: a typical frame
-                self.confident_frames += 1
-                v = wa / psr**2
-                self.mean_v = self._ema(self.mean_v, v, self.confident_frames)
-                v_ratio = v / self.mean_v if self.mean_v > 0 else 1.0
+        if self._v_frame != self.frames - 1:
+            self.observe_confidence(S_A, wa)
+        v_ratio, self._v_frame = self.v_ratio, -1  # taken: the next frame's is its own
         if self.frames < max(p.warmup, 3):
             lam0 = self.lam_paper if p.warmup_lam is None else p.warmup_lam
             self.last = {"lam": lam0}
             return lam0
         alpha = min(1.0, max(0.0, self.mean_DdA / self.mean_dA2)) if self.mean_dA2 > 0 else 1.0
-        m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
-        s_A = ann_fluctuation(self.mean_acc2, m2, p.fluctuation)
+        s_A = self._fluctuation()
         s_frame = s_A * v_ratio
         E_D2 = self.mean_D2 + alpha * alpha * (s_frame - s_A)  # rule 13; rule 1 where v_ratio = 1
         lam_est = optimal_estimate_weight(max(E_D2, p.d_floor), alpha * s_frame)
@@ -885,18 +925,30 @@ class AdaptiveSteps:
             return None
         return min(1.0, max(0.0, self.mean_De / self.mean_ee))
 
-    def steps(self, e: np.ndarray) -> int:
-        """L for a frame whose drive peak lies ``e`` cells from the state's peak."""
+    def target_lag_fraction(self, e2: float, noise: float | None = None) -> float:
+        """The lag fraction the frame's steps aim at for a displacement |e|^2 = ``e2``: tol / |e|, and with
+        ``lag_target="mse"`` no lower than s / |e|^2 (s = ``noise``, the ANN's fluctuation, cells^2),
+        the least of alpha^2 (|e|^2 - s) + (1 - alpha)^2 s."""
+        target = self.params.lag_tolerance / math.sqrt(e2)
+        if self.params.lag_target == "mse" and noise is not None and noise > 0:
+            target = max(target, noise / e2)
+        return target
+
+    def steps(self, e: np.ndarray, noise: float | None = None) -> int:
+        """L for a frame whose drive peak lies ``e`` cells from the state's peak; ``noise``: the frame's
+        ANN fluctuation s (cells^2; ``lag_target="mse"`` only, None: unknown)."""
         e = np.asarray(e, float)
         e2 = float(e @ e)
         alpha = self.lag_fraction()
         if alpha is None or not self._in_model(e2) or alpha <= 0.0:
             return self.paper_steps
+        target = self.target_lag_fraction(e2, noise)
+        if target >= 1.0:  # the noise outweighs the displacement: no lag worth removing
+            return self.paper_steps
         cap = max(self.paper_steps, self.params.steps_max)
         if alpha >= 1.0:  # no convergence measured at all: the model's answer is unbounded
             return cap
-        tol = self.params.lag_tolerance
-        need = self.mean_steps * math.log(tol / math.sqrt(e2)) / math.log(alpha)
+        need = self.mean_steps * math.log(target) / math.log(alpha)
         return int(min(cap, max(self.paper_steps, math.ceil(need - 1e-9))))
 
     def observe(self, e: np.ndarray, lag: np.ndarray, steps: int) -> None:

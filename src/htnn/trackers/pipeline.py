@@ -220,6 +220,7 @@ class HybridTracker(Tracker):
                 self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
 
         M = I_ext = U_np = S_C = S_H = motion_w = steps = None
+        w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
         pos_cann = None
         lam = cfg.fusion.lam
         camera = None
@@ -276,7 +277,11 @@ class HybridTracker(Tracker):
             drive = np.asarray(I_ext, dtype=np.float32)[None]
             if self.adaptive_steps is not None:  # rule 12: the displacement the bump has to absorb
                 lag_before = np.subtract(pos_ann, _argmax2d(self.U[0]))
-                steps = self.adaptive_steps.steps(lag_before)
+                noise = None
+                if cfg.adaptive.lag_target == "mse" and self.adaptive_lambda is not None:
+                    self.adaptive_lambda.observe_confidence(ann.S_A, w_ann_sq)
+                    noise = self.adaptive_lambda.frame_fluctuation()
+                steps = self.adaptive_steps.steps(lag_before, noise)
             self.U = self.cann.run(self.U, drive, steps)
             U_np = self.U[0].astype(np.float64)
             S_C = normalise_cann_state(U_np)
@@ -289,7 +294,6 @@ class HybridTracker(Tracker):
         elif cfg.decode == "cann":
             loc = pos_cann
         else:
-            w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
             if self.adaptive_lambda is not None:
                 c = n // 2
                 self.adaptive_lambda.observe(
