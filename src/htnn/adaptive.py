@@ -251,6 +251,8 @@ Rule 12: the CANN's steps per frame L from the one-step lag (``adapt_steps``).
     |Delta|^2 estimated by |e|^2 - s. So the target is max(tol / |e|, s / |e|^2): no more steps than make
     the bump follow the noise more than they remove lag, and where s >= |e|^2 the paper's L. s is rule 13's
     frame fluctuation s_A v_t / v_bar, s_A from the frames before (0 until rule 1 has statistics).
+    Off: against the default, -0.33 / -0.18 Pr / SR on the long split's 10 fps sequences and +0.15 / -0.00
+    on the validation split's (stage 1, sum below 0).
     Measured (fp32, the tuning splits): -0.26 / -0.34 Pr / SR against the default on the validation split
     and -0.10 / -0.09 on the long one (its 10 fps group +1.4 / +1.4, its 30 fps group -1.0 / -1.2): alone,
     off; with rule 13, on by default (below).
@@ -443,8 +445,9 @@ class AdaptiveParams:
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
         lag_target: rule 12's target lag fraction: ``"tolerance"`` (tol / |e|) or ``"mse"`` (also no
             lower than s / |e|^2, s the frame's ANN fluctuation: where the CANN's squared error
-            alpha^2 |Delta|^2 + (1 - alpha)^2 s is least; module docstring). Declared for a screen in the
-            fifteenth session.
+            alpha^2 |Delta|^2 + (1 - alpha)^2 s is least; module docstring). Off: stage 1 of the fifteenth
+            session's screen, -0.33 / -0.18 Pr / SR on the long split's 10 fps sequences, +0.15 / -0.00 on
+            the validation split's.
         confidence: rule 13: rule 1's s_A scaled per frame by the ANN map's localisation variance
             w^2 / PSR^2 against its running mean (module docstring). On by default with ``adapt_steps``;
             alone -0.20 / -0.20 Pr / SR against both off on the validation split, +0.29 / +0.38 on the long
