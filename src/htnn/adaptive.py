@@ -441,7 +441,9 @@ class AdaptiveParams:
             has to absorb this frame (module docstring); never fewer than the paper's L. On by default
             with ``confidence`` (the two together: +0.19 / +0.28 Pr / SR summed over the tuning splits
             against both off); alone -0.26 / -0.34 on the validation split, -0.10 / -0.09 on the long one.
-        steps_max: the most steps rule 12 gives a frame.
+        steps_max: the most steps rule 12 gives a frame. 16 (fifteenth session's screen): +0.05 / -0.02
+            Pr / SR on the validation split, +0.02 / +0.03 on the long one, but each split's 120 fps group
+            more than half a point lower (SR -0.73, Pr -0.72): 32 kept.
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
         lag_target: rule 12's target lag fraction: ``"tolerance"`` (tol / |e|) or ``"mse"`` (also no
             lower than s / |e|^2, s the frame's ANN fluctuation: where the CANN's squared error
