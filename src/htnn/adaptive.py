@@ -443,7 +443,8 @@ class AdaptiveParams:
             against both off); alone -0.26 / -0.34 on the validation split, -0.10 / -0.09 on the long one.
         steps_max: the most steps rule 12 gives a frame. 16 (fifteenth session's screen): +0.05 / -0.02
             Pr / SR on the validation split, +0.02 / +0.03 on the long one, but each split's 120 fps group
-            more than half a point lower (SR -0.73, Pr -0.72): 32 kept.
+            more than half a point lower (SR -0.73, Pr -0.72); 24: -0.66 / -0.50 on the long split's
+            10 fps sequences, +0.50 / +0.44 on the validation split's (stage 1, sum below 0): 32 kept.
         lag_tolerance: rule 12's target for the lag left after the frame (cells).
         lag_target: rule 12's target lag fraction: ``"tolerance"`` (tol / |e|) or ``"mse"`` (also no
             lower than s / |e|^2, s the frame's ANN fluctuation: where the CANN's squared error
