@@ -387,10 +387,12 @@ def _steps_rule(
     steps: int = 8,
     frames: int = 3,
     steps_max: int = 32,
+    lag_target: str = "tolerance",
 ) -> AdaptiveSteps:
     """Rule 12 on the paper's grid (reach sqrt(2) a), fed ``frames`` times the lag ``lag`` left from ``e``."""
     a_cells = CANNParams().a * 85 / (2 * np.pi)  # the bump width a in cells of the 85-cell grid
-    rule = AdaptiveSteps(AdaptiveParams(adapt_steps=True, steps_max=steps_max), 8, 2 * a_cells**2)
+    params = AdaptiveParams(adapt_steps=True, steps_max=steps_max, lag_target=lag_target)
+    rule = AdaptiveSteps(params, 8, 2 * a_cells**2)
     for _ in range(frames if e is not None else 0):
         rule.observe(e, lag, steps)
     return rule
@@ -428,12 +430,8 @@ def test_mse_lag_target_minimises_the_cann_estimates_squared_error() -> None:
     the tolerance's L; where the noise covers the displacement (s >= |e|^2) the paper's L; no noise
     known, the tolerance's L."""
     e = np.array([4.0, 3.0])  # 5 cells, inside the reach
-    tolerance = _steps_rule(e, 0.6 * e)
-    base = tolerance.steps(e)
-    a_cells = CANNParams().a * 85 / (2 * np.pi)
-    rule = AdaptiveSteps(AdaptiveParams(lag_target="mse"), 8, 2 * a_cells**2)
-    for _ in range(3):
-        rule.observe(e, 0.6 * e, 8)
+    base = _steps_rule(e, 0.6 * e).steps(e)
+    rule = _steps_rule(e, 0.6 * e, lag_target="mse")
     assert rule.steps(e) == base and rule.steps(e, None) == base
 
     def error(L: int, s: float) -> float:
@@ -469,14 +467,14 @@ def test_frame_fluctuation_is_rule_13s_before_the_frame() -> None:
     inline, early = AdaptiveLambda(AdaptiveParams(), 0.92), AdaptiveLambda(AdaptiveParams(), 0.92)
     for t in range(12):
         v = early.observe_confidence(maps[t], peak_width_sq(maps[t]))
-        s = early.frame_fluctuation()
+        s = early.frame_fluctuation(v)
         if t < 5:
             assert s is None
         else:
             assert s == pytest.approx(early.last["s_A"] * v)  # the running s_A after the frame before
         for est in (inline, early):
             est.observe(d_ann[t], 0.5 * d_ann[t], jitter[t], cell_px=1.0)
-        assert early.weight(maps[t], S_C) == inline.weight(maps[t], S_C)
+        assert early.weight(maps[t], S_C, v_ratio=v) == inline.weight(maps[t], S_C)
         assert early.last == inline.last
 
 

@@ -820,8 +820,6 @@ class AdaptiveLambda:
         self.track: list[np.ndarray] = []  # last five ANN positions (image pixels)
         self.mean_v = 0.0  # rule 13: running mean of the localisation variance factor w^2 / PSR^2
         self.confident_frames = 0  # rule 13: frames behind mean_v
-        self.v_ratio = 1.0  # rule 13: this frame's v_t / v_bar
-        self._v_frame = -1  # the value of ``frames`` when v_ratio was last taken
         self.last: dict[str, float] = {}
 
     def _ema(self, old: float, new: float, samples: int) -> float:
@@ -849,39 +847,43 @@ class AdaptiveLambda:
     def observe_confidence(self, S_A: np.ndarray, w_ann_sq: float) -> float:
         """Rule 13, once per frame: v_t / v_bar for the ANN map ``S_A`` of squared curvature width
         ``w_ann_sq`` (1 without ``confidence``, or where the map has no sidelobes to judge by)."""
-        self.v_ratio = 1.0
-        if self.params.confidence:  # this frame's localisation variance against the recent frames'
-            psr = peak_to_sidelobe_ratio(S_A, w_ann_sq, self.params.sidelobe_widths)
-            if math.isfinite(psr) and psr > 0:
-                self.confident_frames += 1
-                v = w_ann_sq / psr**2
-                self.mean_v = self._ema(self.mean_v, v, self.confident_frames)
-                self.v_ratio = v / self.mean_v if self.mean_v > 0 else 1.0
-        self._v_frame = self.frames
-        return self.v_ratio
+        if not self.params.confidence:
+            return 1.0
+        psr = peak_to_sidelobe_ratio(S_A, w_ann_sq, self.params.sidelobe_widths)
+        if not (math.isfinite(psr) and psr > 0):
+            return 1.0
+        self.confident_frames += 1
+        v = w_ann_sq / psr**2  # this frame's localisation variance against the recent frames'
+        self.mean_v = self._ema(self.mean_v, v, self.confident_frames)
+        return v / self.mean_v if self.mean_v > 0 else 1.0
 
     def _fluctuation(self) -> float:
         """Rule 1's s_A from the statistics observed so far."""
         m2 = self.mean_acc2_lag2 if self.frames >= 5 else None
         return ann_fluctuation(self.mean_acc2, m2, self.params.fluctuation)
 
-    def frame_fluctuation(self) -> float | None:
-        """This frame's ANN fluctuation s_A v_t / v_bar (cells^2, rule 13) from the frames before it, for
-        rule 12 before the frame is integrated (after :meth:`observe_confidence`, before :meth:`observe`);
-        None while rule 1 has no statistics."""
+    def frame_fluctuation(self, v_ratio: float) -> float | None:
+        """This frame's ANN fluctuation s_A v_t / v_bar (cells^2, rule 13; ``v_ratio`` from
+        :meth:`observe_confidence`) with s_A from the frames before it, for rule 12 before the frame is
+        integrated (before :meth:`observe`); None while rule 1 has no statistics."""
         if self.frames < max(self.params.warmup, 3):
             return None
-        return self._fluctuation() * self.v_ratio
+        return self._fluctuation() * v_ratio
 
-    def weight(self, S_A: np.ndarray, S_C: np.ndarray, w_ann_sq: float | None = None) -> float:
+    def weight(
+        self,
+        S_A: np.ndarray,
+        S_C: np.ndarray,
+        w_ann_sq: float | None = None,
+        v_ratio: float | None = None,
+    ) -> float:
         """lambda for this frame's map fusion (call after :meth:`observe`); ``w_ann_sq`` is
-        ``peak_width_sq(S_A)`` when the caller already has it. Rule 13's ratio is this frame's where
-        :meth:`observe_confidence` ran since the last :meth:`observe`, else computed here."""
+        ``peak_width_sq(S_A)`` and ``v_ratio`` this frame's :meth:`observe_confidence` where the caller
+        already has them (rule 13's running mean takes each frame once)."""
         p = self.params
         wa = peak_width_sq(S_A) if w_ann_sq is None else w_ann_sq
-        if self._v_frame != self.frames - 1:
-            self.observe_confidence(S_A, wa)
-        v_ratio, self._v_frame = self.v_ratio, -1  # taken: the next frame's is its own
+        if v_ratio is None:
+            v_ratio = self.observe_confidence(S_A, wa)
         if self.frames < max(p.warmup, 3):
             lam0 = self.lam_paper if p.warmup_lam is None else p.warmup_lam
             self.last = {"lam": lam0}

@@ -219,7 +219,7 @@ class HybridTracker(Tracker):
                 jump = np.subtract(s_loc, (self._shadow.n - 1) / 2.0)  # cells of the shadow's own grid
                 self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
 
-        M = I_ext = U_np = S_C = S_H = motion_w = steps = None
+        M = I_ext = U_np = S_C = S_H = motion_w = steps = v_ratio = None
         w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
         pos_cann = None
         lam = cfg.fusion.lam
@@ -279,8 +279,8 @@ class HybridTracker(Tracker):
                 lag_before = np.subtract(pos_ann, _argmax2d(self.U[0]))
                 noise = None
                 if cfg.adaptive.lag_target == "mse" and self.adaptive_lambda is not None:
-                    self.adaptive_lambda.observe_confidence(ann.S_A, w_ann_sq)
-                    noise = self.adaptive_lambda.frame_fluctuation()
+                    v_ratio = self.adaptive_lambda.observe_confidence(ann.S_A, w_ann_sq)
+                    noise = self.adaptive_lambda.frame_fluctuation(v_ratio)
                 steps = self.adaptive_steps.steps(lag_before, noise)
             self.U = self.cann.run(self.U, drive, steps)
             U_np = self.U[0].astype(np.float64)
@@ -302,7 +302,7 @@ class HybridTracker(Tracker):
                     self.branch.center + self.branch.cell_to_displacement(pos_ann, ann),
                     self.branch.cell_size(ann),
                 )
-                lam = self.adaptive_lambda.weight(ann.S_A, S_C, w_ann_sq)
+                lam = self.adaptive_lambda.weight(ann.S_A, S_C, w_ann_sq, v_ratio)
             S_H = estimation_fusion(ann.S_A, S_C, lam)
             loc = _argmax2d(S_H)
             if cfg.adaptive is not None:
