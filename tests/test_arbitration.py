@@ -477,7 +477,72 @@ def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch,
     assert not any(d.reported_shadow or d.switched for d in tracker.diagnostics)
     assert np.array_equal(out, plain) and np.array_equal(own, plain)
     with pytest.raises(ValueError, match="report"):
-        AdaptiveParams(report="shadow")
+        AdaptiveParams(report="both")
+    with pytest.raises(ValueError, match="shadow='always'"):
+        AdaptiveParams(report="shadow", shadow="on_demand")
+
+
+def test_rule_10_minimax_reports_ann_siamfc_on_every_frame_the_tracks_are_apart(monkeypatch, tmp_path):
+    """``report="shadow"``. (a) The jump of the hand-over test: apart from frame 2, so ANN^SiamFC's box is
+    reported from frame 2 (on the target) until the hand-over on frame 6, as with "likelier". (b) The
+    look-alike that out-scores the target: ANN^SiamFC takes it, the fused track stays on the target and
+    the test decides for it on frame 3; the minimax report is still ANN^SiamFC's box on every frame they
+    are apart (frames 2-11), on the look-alike: the fused track's win is what this form gives up. In both
+    the fused track itself is the default's box for box."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="shadow")
+    assert np.array_equal(own, plain)
+    assert [d.frame for d in tracker.diagnostics if d.switched] == [6]
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 3, 4, 5]
+    assert np.array_equal(out[2:6], shadow[2:6])
+    assert np.array_equal(out[6:], plain[6:]) and np.array_equal(out[:2], plain[:2])
+
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="shadow")
+    assert np.array_equal(own, plain)
+    assert not any(d.switched for d in tracker.diagnostics)
+    assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06]
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == list(range(2, 12))
+    assert np.array_equal(out[2:], shadow[2:]) and np.array_equal(out[:2], plain[:2])
+    centres, own_centres = (b[:, :2] + (b[:, 2:] - 1) / 2 - 1 for b in (out, plain))
+    assert np.abs(centres[2:, 0] - jumped[1]).max() < 1.0  # reported: the look-alike
+    assert np.abs(own_centres[2:, 0] - start[1]).max() < 1.0  # the fused track: the target
+
+
+def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
+    tmp_path: Path,
+) -> None:
+    """Random weights on a textured scene, where the tracks part: every frame's reported box is the
+    separately run ``siamfc`` tracker's where the tracker says the two are apart and the default's
+    (``report="fused"``) elsewhere, and there its centre lies within the bump's reach of ANN^SiamFC's."""
+    rng = np.random.default_rng(2)
+    scene = rng.integers(0, 255, (160, 260, 3), dtype=np.uint8)
+    patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
+    frames = []
+    for t in range(20):
+        frames.append(scene.copy())
+        frames[-1][60:84, 60 + 5 * t : 84 + 5 * t] = patch
+    box = np.array([61.0, 61.0, 24.0, 24.0])
+    torch.manual_seed(0)
+    weights = tmp_path / "random.pth"
+    torch.save(SiamNet().state_dict(), weights)
+    expected, _ = build_tracker("siamfc", weights=weights, precision="fp32").track(frames, box)
+    fused, _ = build_tracker("htnn_adaptive", weights=weights, precision="fp32").track(frames, box)
+    tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", record=True, report="shadow")
+    out, _ = tracker.track(frames, box)
+    apart = np.array([False] + [d.reported_shadow for d in tracker.diagnostics])
+    assert apart.any() and (~apart[1:]).any()  # the case holds both kinds of frame
+    assert np.allclose(out[apart], expected[apart], atol=1e-9)
+    assert np.array_equal(out[~apart], fused[~apart])
+    reach_px = np.sqrt(tracker._bump_reach_sq()) * tracker.branch.params.cell_pixels
+    reach_px *= max(tracker.branch.x_sz, 1.0) / tracker.branch.params.instance_sz
+    gap = np.hypot(*((out[:, :2] + out[:, 2:] / 2) - (expected[:, :2] + expected[:, 2:] / 2)).T)
+    assert gap[~apart].max() <= 1.2 * reach_px  # scales differ by at most one step between the two
 
 
 @pytest.mark.parametrize(("retest", "switched"), [(False, []), (True, [9])])

@@ -194,6 +194,16 @@ Rule 10: report the likelier track while the two are apart (``report``).
     / +0.07 Pr / SR against the default (the sum of the splits' mean differences; 46 of 660 sequences
     change, 36 of them to ANN^SiamFC's Pr): the sign of the evidence early in a parting is not reliable
     enough to choose a box by: off.
+    The minimax form (``"shadow"``, sixteenth session): ANN^SiamFC's box on every frame the two tracks are
+    apart, whatever the evidence. The issue's criterion is a worst case against ANN^SiamFC (at least its
+    Pr and SR in every setting), not an expected gain. On a frame where the tracks agree the two boxes lie
+    within the bump's reach of each other; on a frame where they are apart, reporting the fused box risks
+    the frame's whole credit against ANN^SiamFC when H_S holds and gains it when H_F holds, and reporting
+    ANN^SiamFC's box has regret 0 against it under every hypothesis: the report that minimises the worst
+    case against that baseline. The fused track keeps its place where motion is continuous (the tracks
+    agree, the CANN's smoothing is what is reported) and rule 8's hand-over still restarts it on the
+    shadow; what is given up is the fused track's wins while apart (a look-alike ANN^SiamFC follows).
+    Valid with ``shadow="always"`` only (the on-demand shadow does not exist on every parting).
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -334,7 +344,7 @@ ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
 #: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
 LAG_TARGETS = ("tolerance", "mse")
-REPORTS = ("fused", "likelier")
+REPORTS = ("fused", "likelier", "shadow")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -433,7 +443,9 @@ class AdaptiveParams:
             one frame (a re-detection: it is on another object), the parting is tested again.
         report: rule 10: which track's box the tracker reports while the two tracks of rule 8 are apart:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
-            on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged).
+            on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
+            ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it; needs
+            ``shadow="always"``).
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
@@ -542,6 +554,8 @@ class AdaptiveParams:
             )
         if self.report not in REPORTS:
             raise ValueError(f"report must be one of {REPORTS}, got {self.report!r}")
+        if self.report != "fused" and self.shadow != "always":
+            raise ValueError(f"report={self.report!r} needs shadow='always' (a shadow on every parting)")
         if self.score_reference not in SCORE_REFERENCES:
             raise ValueError(
                 f"score_reference must be one of {SCORE_REFERENCES}, got {self.score_reference!r}"

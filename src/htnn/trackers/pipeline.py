@@ -378,14 +378,19 @@ class HybridTracker(Tracker):
                 shift = np.array([[loc[0] - centre, loc[1] - centre]])
                 self.U = self.cann.carry(self.U, shift)
 
-        reported_shadow = bool(
+        reported_shadow = (
             parted
             and not switched
-            and cfg.adaptive.report == "likelier"
-            and self._parting_evidence is not None
-            and self._parting_evidence > 0.0
+            and (
+                cfg.adaptive.report == "shadow"  # rule 10's minimax form: apart, ANN^SiamFC's box
+                or (
+                    cfg.adaptive.report == "likelier"
+                    and self._parting_evidence is not None
+                    and self._parting_evidence > 0.0
+                )
+            )
         )
-        if reported_shadow:  # rule 10: H_S the likelier on this parting's evidence so far
+        if reported_shadow:  # rule 10: H_S the likelier on this parting's evidence so far, or minimax
             box = self._shadow.box.copy()
 
         if self.record:
