@@ -514,12 +514,41 @@ def test_rule_10_minimax_reports_ann_siamfc_on_every_frame_the_tracks_are_apart(
     assert np.abs(own_centres[2:, 0] - start[1]).max() < 1.0  # the fused track: the target
 
 
+def test_rule_10_anchored_reports_ann_siamfc_size_where_the_tracks_agree(monkeypatch, tmp_path) -> None:
+    """``report="anchored"`` on the jump of the hand-over test, with ANN^SiamFC's size set 10 % larger
+    after the first frame (the sizes of two tracks drift apart, rule 9): on frame 1 the tracks agree and
+    the box reported is the fused centre with ANN^SiamFC's size, while the fused track keeps its own;
+    frames 2-5 apart: ANN^SiamFC's box; the hand-over on frame 6, and after it one track again."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    tracker = _world_tracker(monkeypatch, tmp_path, world, arbitrate=True, report="anchored")
+    images = _static_frames(12)
+    tracker.init(images[0], FIRST_BOX)
+    tracker._shadow.target_sz = tracker._shadow.target_sz * 1.1
+    out, own, shadow = [], [], []
+    for image in images[1:]:
+        out.append(tracker.update(image))
+        own.append(tracker.branch.box)
+        shadow.append(tracker._shadow.box)
+    out, own, shadow = np.array(out), np.array(own), np.array(shadow)  # frames 1-11
+    assert own[0, 2:] == pytest.approx(FIRST_BOX[2:]) and shadow[0, 2:] == pytest.approx(1.1 * FIRST_BOX[2:])
+    assert out[0, 2:] == pytest.approx(shadow[0, 2:])
+    assert out[0, :2] + (out[0, 2:] - 1) / 2 == pytest.approx(own[0, :2] + (own[0, 2:] - 1) / 2)
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 3, 4, 5]
+    assert [d.frame for d in tracker.diagnostics if d.switched] == [6]
+    assert np.array_equal(out[1:], shadow[1:])  # apart, the hand-over, then one track (its size shared)
+    assert np.array_equal(own[5:], shadow[5:])
+
+
+@pytest.mark.parametrize("report", ["shadow", "anchored"])
 def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
-    tmp_path: Path,
+    tmp_path: Path, report: str
 ) -> None:
     """Random weights on a textured scene, where the tracks part: every frame's reported box is the
-    separately run ``siamfc`` tracker's where the tracker says the two are apart and the default's
-    (``report="fused"``) elsewhere, and there its centre lies within the bump's reach of ANN^SiamFC's."""
+    separately run ``siamfc`` tracker's where the tracker says the two are apart; elsewhere ``"shadow"``
+    reports the default's box (``report="fused"``) and ``"anchored"`` the default's centre with the
+    ``siamfc`` tracker's size; there the centre lies within the bump's reach of ANN^SiamFC's."""
     rng = np.random.default_rng(2)
     scene = rng.integers(0, 255, (160, 260, 3), dtype=np.uint8)
     patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
@@ -533,12 +562,17 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
     torch.save(SiamNet().state_dict(), weights)
     expected, _ = build_tracker("siamfc", weights=weights, precision="fp32").track(frames, box)
     fused, _ = build_tracker("htnn_adaptive", weights=weights, precision="fp32").track(frames, box)
-    tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", record=True, report="shadow")
+    tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", record=True, report=report)
     out, _ = tracker.track(frames, box)
     apart = np.array([False] + [d.reported_shadow for d in tracker.diagnostics])
     assert apart.any() and (~apart[1:]).any()  # the case holds both kinds of frame
     assert np.allclose(out[apart], expected[apart], atol=1e-9)
-    assert np.array_equal(out[~apart], fused[~apart])
+    centre = lambda b: b[:, :2] + (b[:, 2:] - 1) / 2  # noqa: E731
+    if report == "shadow":
+        assert np.array_equal(out[~apart], fused[~apart])
+    else:
+        assert np.allclose(out[~apart, 2:], expected[~apart, 2:], atol=1e-9)
+        assert np.allclose(centre(out[~apart]), centre(fused[~apart]), atol=1e-9)
     reach_px = np.sqrt(tracker._bump_reach_sq()) * tracker.branch.params.cell_pixels
     reach_px *= max(tracker.branch.x_sz, 1.0) / tracker.branch.params.instance_sz
     gap = np.hypot(*((out[:, :2] + out[:, 2:] / 2) - (expected[:, :2] + expected[:, 2:] / 2)).T)

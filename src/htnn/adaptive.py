@@ -203,7 +203,13 @@ Rule 10: report the likelier track while the two are apart (``report``).
     case against that baseline. The fused track keeps its place where motion is continuous (the tracks
     agree, the CANN's smoothing is what is reported) and rule 8's hand-over still restarts it on the
     shadow; what is given up is the fused track's wins while apart (a look-alike ANN^SiamFC follows).
-    Valid with ``shadow="always"`` only (the on-demand shadow does not exist on every parting).
+    ``"anchored"`` carries the same argument to the size, which is not in the two branches' shared state
+    space (rule 9: it is the ANN's scale search on each tracker's own crops, and two tracks a pixel apart
+    random-walk to different sizes with nothing to choose between them): where the tracks agree the box
+    reported is the fused centre with ANN^SiamFC's size, so against ANN^SiamFC the report differs by the
+    fusion's position correction only, less than the bump's reach; unlike rule 9 the fused track keeps
+    its own size. Valid with ``shadow="always"`` only (the on-demand shadow does not exist on every
+    parting).
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -344,7 +350,7 @@ ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
 #: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
 LAG_TARGETS = ("tolerance", "mse")
-REPORTS = ("fused", "likelier", "shadow")
+REPORTS = ("fused", "likelier", "shadow", "anchored")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -444,8 +450,9 @@ class AdaptiveParams:
         report: rule 10: which track's box the tracker reports while the two tracks of rule 8 are apart:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
-            ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it; needs
-            ``shadow="always"``).
+            ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
+            ``"anchored"`` (as "shadow", and where they agree the fused centre with ANN^SiamFC's size);
+            the last three need ``shadow="always"``.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.

@@ -21,7 +21,7 @@ from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.siamfc.network import SiamNet, resolve_precision
 
-__all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
+__all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch", "box_from_centre"]
 
 
 @dataclass(frozen=True)
@@ -93,6 +93,13 @@ class AnnFrame:
     R_scales: np.ndarray | None = None  # every scale's penalised upsampled response (S x N x N)
 
 
+def box_from_centre(center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
+    """[x, y, w, h] (1-based) of a 0-based (row, col) centre and an (h, w) size."""
+    cy, cx = center
+    h, w = target_sz
+    return np.array([cx + 1 - (w - 1) / 2, cy + 1 - (h - 1) / 2, w, h], dtype=np.float64)
+
+
 class SiamFCBranch:
     """The SiamFC state of one tracked object: template features, centre, size."""
 
@@ -131,9 +138,7 @@ class SiamFCBranch:
     @property
     def box(self) -> np.ndarray:
         """The current estimate as [x, y, w, h] (1-based)."""
-        cy, cx = self.center
-        h, w = self.target_sz
-        return np.array([cx + 1 - (w - 1) / 2, cy + 1 - (h - 1) / 2, w, h], dtype=np.float64)
+        return box_from_centre(self.center, self.target_sz)
 
     # --- one frame --------------------------------------------------------------------------------
     def respond(self, image: np.ndarray) -> AnnFrame:

@@ -56,7 +56,7 @@ from htnn.fusion import (
     smooth_motion,
 )
 from htnn.siamfc.network import SiamNet
-from htnn.siamfc.tracker import AnnFrame, SiamFCBranch, SiamFCParams
+from htnn.siamfc.tracker import AnnFrame, SiamFCBranch, SiamFCParams, box_from_centre
 from htnn.trackers.base import Tracker, validate_box
 
 __all__ = ["DRIVES", "DECODES", "HybridConfig", "HybridTracker", "FrameDiagnostics", "to_gray"]
@@ -382,7 +382,7 @@ class HybridTracker(Tracker):
             parted
             and not switched
             and (
-                cfg.adaptive.report == "shadow"  # rule 10's minimax form: apart, ANN^SiamFC's box
+                cfg.adaptive.report in ("shadow", "anchored")  # rule 10's minimax forms: ANN^SiamFC's box
                 or (
                     cfg.adaptive.report == "likelier"
                     and self._parting_evidence is not None
@@ -392,6 +392,14 @@ class HybridTracker(Tracker):
         )
         if reported_shadow:  # rule 10: H_S the likelier on this parting's evidence so far, or minimax
             box = self._shadow.box.copy()
+        elif (
+            cfg.adaptive is not None
+            and cfg.adaptive.report == "anchored"
+            and not switched
+            and self._shadow is not None
+        ):
+            # rule 10's anchored form: the tracks agree, so the fused centre with ANN^SiamFC's size
+            box = box_from_centre(self.branch.center, self._shadow.target_sz)
 
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
