@@ -164,7 +164,10 @@ def _static_frames(count: int) -> list[np.ndarray]:
 
 
 def _world_tracker(monkeypatch, tmp_path: Path, world, arbitrate: bool, shadow: str = "always", **params):
-    """htnn_adaptive (random weights) seeing ``world`` through the stand-in response."""
+    """htnn_adaptive (random weights) seeing ``world`` through the stand-in response; the box reported is
+    the fused track's own (``report="fused"``) unless a test names another, so rule 8's tests see the
+    track itself."""
+    params.setdefault("report", "fused")
     monkeypatch.setattr(SiamFCBranch, "respond", _world_respond(world))
     torch.manual_seed(0)
     weights = tmp_path / "random.pth"
@@ -561,7 +564,9 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
     weights = tmp_path / "random.pth"
     torch.save(SiamNet().state_dict(), weights)
     expected, _ = build_tracker("siamfc", weights=weights, precision="fp32").track(frames, box)
-    fused, _ = build_tracker("htnn_adaptive", weights=weights, precision="fp32").track(frames, box)
+    fused, _ = build_tracker("htnn_adaptive", weights=weights, precision="fp32", report="fused").track(
+        frames, box
+    )
     tracker = build_tracker("htnn_adaptive", weights=weights, precision="fp32", record=True, report=report)
     out, _ = tracker.track(frames, box)
     apart = np.array([False] + [d.reported_shadow for d in tracker.diagnostics])

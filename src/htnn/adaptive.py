@@ -209,7 +209,12 @@ Rule 10: report the likelier track while the two are apart (``report``).
     reported is the fused centre with ANN^SiamFC's size, so against ANN^SiamFC the report differs by the
     fusion's position correction only, less than the bump's reach; unlike rule 9 the fused track keeps
     its own size. Valid with ``shadow="always"`` only (the on-demand shadow does not exist on every
-    parting).
+    parting). The default since the sixteenth session (declared rule: on both tuning splits no frame-rate
+    or camera group more than half a point below ANN^SiamFC, worst group -0.11 against the previous
+    default's -0.41, +0.21 / +0.12 Pr / SR summed against ANN^SiamFC; worst single sequence -2.0 / -2.5
+    against the previous default's -24.5 / -30.0; against the previous default itself -0.74 / -0.62
+    summed, the long split's partings it won given up: ``docs/results/adaptive/README.md``);
+    ``report="fused"`` gives the previous default.
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -451,8 +456,8 @@ class AdaptiveParams:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
             ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
-            ``"anchored"`` (as "shadow", and where they agree the fused centre with ANN^SiamFC's size);
-            the last three need ``shadow="always"``.
+            ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
+            ANN^SiamFC's size); the last three need ``shadow="always"``.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
@@ -516,7 +521,7 @@ class AdaptiveParams:
     score_reference: str = "first"
     reference_frames: int = 15
     share_size: bool = False
-    report: str = "fused"
+    report: str = "anchored"
     retest_on_jump: bool = False
     motion_weight: bool = False
     adapt_steps: bool = True
@@ -562,7 +567,10 @@ class AdaptiveParams:
         if self.report not in REPORTS:
             raise ValueError(f"report must be one of {REPORTS}, got {self.report!r}")
         if self.report != "fused" and self.shadow != "always":
-            raise ValueError(f"report={self.report!r} needs shadow='always' (a shadow on every parting)")
+            raise ValueError(
+                f"report={self.report!r} needs shadow='always' (a shadow on every parting); with "
+                f"shadow={self.shadow!r} set report='fused'"
+            )
         if self.score_reference not in SCORE_REFERENCES:
             raise ValueError(
                 f"score_reference must be one of {SCORE_REFERENCES}, got {self.score_reference!r}"
