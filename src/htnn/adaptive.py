@@ -457,7 +457,8 @@ class AdaptiveParams:
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
             ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
             ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
-            ANN^SiamFC's size); the last three need ``shadow="always"``.
+            ANN^SiamFC's size); the last three need ``shadow="always"``, and without rule 8
+            (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
