@@ -327,21 +327,28 @@ def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(
 
 
 def _textured_scene_with_random_weights(
-    tmp_path: Path, n_frames: int
+    tmp_path: Path,
+    n_frames: int,
+    seed: int = 6,
+    shape: tuple[int, int] = (140, 220),
+    start: tuple[int, int] = (50, 60),
+    velocity: tuple[int, int] = (2, 5),
 ) -> tuple[list[np.ndarray], np.ndarray, Path]:
-    """A random texture with a patch moving (2, 5) px per frame, its first box, and a random SiamNet."""
-    rng = np.random.default_rng(6)
-    scene = rng.integers(0, 255, (140, 220, 3), dtype=np.uint8)
+    """A random texture with a 24 px patch starting at ``start`` (row, col) and moving ``velocity`` px per
+    frame, its first box, and a random SiamNet."""
+    rng = np.random.default_rng(seed)
+    scene = rng.integers(0, 255, (*shape, 3), dtype=np.uint8)
     patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
     frames = []
     for t in range(n_frames):
         im = scene.copy()
-        im[50 + 2 * t : 74 + 2 * t, 60 + 5 * t : 84 + 5 * t] = patch
+        r, c = start[0] + velocity[0] * t, start[1] + velocity[1] * t
+        im[r : r + 24, c : c + 24] = patch
         frames.append(im)
     torch.manual_seed(0)
     weights = tmp_path / "random.pth"
     torch.save(SiamNet().state_dict(), weights)
-    return frames, np.array([61.0, 51.0, 24.0, 24.0]), weights
+    return frames, np.array([start[1] + 1.0, start[0] + 1.0, 24.0, 24.0]), weights
 
 
 def test_the_always_on_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
@@ -552,17 +559,9 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
     separately run ``siamfc`` tracker's where the tracker says the two are apart; elsewhere ``"shadow"``
     reports the default's box (``report="fused"``) and ``"anchored"`` the default's centre with the
     ``siamfc`` tracker's size; there the centre lies within the bump's reach of ANN^SiamFC's."""
-    rng = np.random.default_rng(2)
-    scene = rng.integers(0, 255, (160, 260, 3), dtype=np.uint8)
-    patch = rng.integers(0, 255, (24, 24, 3), dtype=np.uint8)
-    frames = []
-    for t in range(20):
-        frames.append(scene.copy())
-        frames[-1][60:84, 60 + 5 * t : 84 + 5 * t] = patch
-    box = np.array([61.0, 61.0, 24.0, 24.0])
-    torch.manual_seed(0)
-    weights = tmp_path / "random.pth"
-    torch.save(SiamNet().state_dict(), weights)
+    frames, box, weights = _textured_scene_with_random_weights(
+        tmp_path, 20, seed=2, shape=(160, 260), start=(60, 60), velocity=(0, 5)
+    )
     expected, _ = build_tracker("siamfc", weights=weights, precision="fp32").track(frames, box)
     fused, _ = build_tracker("htnn_adaptive", weights=weights, precision="fp32", report="fused").track(
         frames, box
@@ -580,7 +579,7 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
         assert np.allclose(centre(out[~apart]), centre(fused[~apart]), atol=1e-9)
     reach_px = np.sqrt(tracker._bump_reach_sq()) * tracker.branch.params.cell_pixels
     reach_px *= max(tracker.branch.x_sz, 1.0) / tracker.branch.params.instance_sz
-    gap = np.hypot(*((out[:, :2] + out[:, 2:] / 2) - (expected[:, :2] + expected[:, 2:] / 2)).T)
+    gap = np.hypot(*(centre(out) - centre(expected)).T)
     assert gap[~apart].max() <= 1.2 * reach_px  # scales differ by at most one step between the two
 
 

@@ -378,27 +378,18 @@ class HybridTracker(Tracker):
                 shift = np.array([[loc[0] - centre, loc[1] - centre]])
                 self.U = self.cann.carry(self.U, shift)
 
+        # rule 10: apart, ANN^SiamFC's box in the minimax forms, or where H_S is the likelier so far
+        report = cfg.adaptive.report if cfg.adaptive is not None else "fused"
+        likelier = self._parting_evidence is not None and self._parting_evidence > 0.0
         reported_shadow = (
             parted
             and not switched
-            and (
-                cfg.adaptive.report in ("shadow", "anchored")  # rule 10's minimax forms: ANN^SiamFC's box
-                or (
-                    cfg.adaptive.report == "likelier"
-                    and self._parting_evidence is not None
-                    and self._parting_evidence > 0.0
-                )
-            )
+            and (report in ("shadow", "anchored") or (report == "likelier" and likelier))
         )
-        if reported_shadow:  # rule 10: H_S the likelier on this parting's evidence so far, or minimax
+        if reported_shadow:
             box = self._shadow.box.copy()
-        elif (
-            cfg.adaptive is not None
-            and cfg.adaptive.report == "anchored"
-            and not switched
-            and self._shadow is not None
-        ):
-            # rule 10's anchored form: the tracks agree, so the fused centre with ANN^SiamFC's size
+        elif report == "anchored" and not switched and self._shadow is not None:
+            # the tracks agree: the fused centre with ANN^SiamFC's size (the size is not fused, rule 9)
             box = box_from_centre(self.branch.center, self._shadow.target_sz)
 
         if self.record:
