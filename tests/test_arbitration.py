@@ -551,14 +551,16 @@ def test_rule_10_anchored_reports_ann_siamfc_size_where_the_tracks_agree(monkeyp
     assert np.array_equal(own[5:], shadow[5:])
 
 
-@pytest.mark.parametrize("report", ["shadow", "anchored"])
+@pytest.mark.parametrize("report", ["shadow", "anchored", "corrected"])
 def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
     tmp_path: Path, report: str
 ) -> None:
     """Random weights on a textured scene, where the tracks part: every frame's reported box is the
     separately run ``siamfc`` tracker's where the tracker says the two are apart; elsewhere ``"shadow"``
-    reports the default's box (``report="fused"``) and ``"anchored"`` the default's centre with the
-    ``siamfc`` tracker's size; there the centre lies within the bump's reach of ANN^SiamFC's."""
+    reports the default's box (``report="fused"``), ``"anchored"`` the default's centre with the
+    ``siamfc`` tracker's size, and ``"corrected"`` the ``siamfc`` tracker's box moved by the frame's fusion
+    correction (the fused peak's cells from the ANN's, times the cell): on frames without one, exactly its
+    box; there the centre lies within the bump's reach of ANN^SiamFC's."""
     frames, box, weights = _textured_scene_with_random_weights(
         tmp_path, 20, seed=2, shape=(160, 260), start=(60, 60), velocity=(0, 5)
     )
@@ -576,7 +578,16 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
         assert np.array_equal(out[~apart], fused[~apart])
     else:
         assert np.allclose(out[~apart, 2:], expected[~apart, 2:], atol=1e-9)
+    if report == "anchored":
         assert np.allclose(centre(out[~apart]), centre(fused[~apart]), atol=1e-9)
+    if report == "corrected":
+        cells = np.array([(0, 0)] + [np.subtract(d.pos_final, d.pos_ann) for d in tracker.diagnostics])
+        moved = centre(out) - centre(expected)  # (x, y) pixels against the grid's (row, col) cells
+        still = ~apart & ~cells.any(axis=1)
+        assert still[1:].any() and np.allclose(out[still], expected[still], atol=1e-9)
+        cell = tracker.branch.params.cell_pixels * tracker.branch.x_sz / tracker.branch.params.instance_sz
+        for k in np.flatnonzero(~apart & cells.any(axis=1)):
+            assert moved[k] == pytest.approx(cells[k, ::-1] * cell, rel=0.15)  # the scale moves little
     reach_px = np.sqrt(tracker._bump_reach_sq()) * tracker.branch.params.cell_pixels
     reach_px *= max(tracker.branch.x_sz, 1.0) / tracker.branch.params.instance_sz
     gap = np.hypot(*(centre(out) - centre(expected)).T)

@@ -215,6 +215,15 @@ Rule 10: report the likelier track while the two are apart (``report``).
     against the previous default's -24.5 / -30.0; against the previous default itself -0.74 / -0.62
     summed, the long split's partings it won given up: ``docs/results/adaptive/README.md``);
     ``report="fused"`` gives the previous default.
+    ``"corrected"`` (seventeenth session): where the tracks agree, "anchored"'s centre still differs from
+    ANN^SiamFC's by more than the frame's fusion correction: each track crops around its own last estimate,
+    so the two ANN peaks differ and the gap random-walks within the bump's reach (diagnosed on reported
+    sequences, fp32, factor 1: on agreed frames the fused peak is off the ANN's on 10-30 % of frames, by
+    1-3 cells, but the two centres differ by 1.0-2.7 px on average; on Surfer the fused centre is the
+    farther from the ground truth on 302 of 364 agreed frames). "corrected" reports ANN^SiamFC's box moved
+    by this frame's correction alone, (fused peak - ANN peak) cells times the cell: ANN^SiamFC's box
+    exactly on every frame the fusion does not move the peak. Built, declared, measured on the tuning
+    splits (``docs/results/adaptive/README.md``, Tuning, "Seventeenth session").
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -355,7 +364,7 @@ ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
 #: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
 LAG_TARGETS = ("tolerance", "mse")
-REPORTS = ("fused", "likelier", "shadow", "anchored")
+REPORTS = ("fused", "likelier", "shadow", "anchored", "corrected")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -457,7 +466,8 @@ class AdaptiveParams:
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
             ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
             ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
-            ANN^SiamFC's size); the last three need ``shadow="always"``, and without rule 8
+            ANN^SiamFC's size) or ``"corrected"`` (as "shadow", and where they agree ANN^SiamFC's box moved by
+            the frame's fusion correction); the last four need ``shadow="always"``, and without rule 8
             (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36

@@ -221,7 +221,7 @@ class HybridTracker(Tracker):
 
         M = I_ext = U_np = S_C = S_H = motion_w = steps = v_ratio = None
         w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
-        pos_cann = None
+        pos_cann = correction = None
         lam = cfg.fusion.lam
         camera = None
         if self.cann is not None:
@@ -317,6 +317,8 @@ class HybridTracker(Tracker):
             if cfg.adaptive is not None and cfg.adaptive.rescale and tuple(loc) != tuple(pos_ann):
                 # the grid (and so the displacement) stays the chosen scale's; only the size follows
                 ann = dataclasses.replace(ann, scale_id=scale_at(ann.R_scales, tuple(loc)))
+            # the estimation fusion's move of the centre away from the ANN's own peak (rule 10 "corrected")
+            correction = np.subtract(loc, pos_ann) * self.branch.cell_size(ann)
 
         evidence, switched, parted = None, False, False
         if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
@@ -384,13 +386,18 @@ class HybridTracker(Tracker):
         reported_shadow = (
             parted
             and not switched
-            and (report in ("shadow", "anchored") or (report == "likelier" and likelier))
+            and (report in ("shadow", "anchored", "corrected") or (report == "likelier" and likelier))
         )
         if reported_shadow:
             box = self._shadow.box.copy()
         elif report == "anchored" and not switched and self._shadow is not None:
             # the tracks agree: the fused centre with ANN^SiamFC's size (the size is not fused, rule 9)
             box = box_from_centre(self.branch.center, self._shadow.target_sz)
+        elif report == "corrected" and not switched and self._shadow is not None:
+            # the tracks agree: ANN^SiamFC's box moved by this frame's fusion correction only, not by the
+            # drift of the fused track's own crops (each track's map is centred on its own last estimate)
+            move = correction if correction is not None else 0.0
+            box = box_from_centre(self._shadow.center + move, self._shadow.target_sz)
 
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
