@@ -579,7 +579,8 @@ def test_confidence_sets_the_frames_ann_fluctuation() -> None:
     v_ratio = v / noisy.mean_v
     assert noisy.last["v_ratio"] == pytest.approx(v_ratio)
     assert v_ratio > 5.0  # a tenfold noise level
-    a, s_A, E = noisy.last["alpha"], noisy.last["s_A"], noisy.last["E_D2"]
+    a, s_A, E = noisy.last["alpha"], noisy.last["s_A"], noisy.last["mean_D2"]
+    assert noisy.last["E_D2"] == pytest.approx(E + a * a * s_A * (v_ratio - 1.0))  # the frame's E|D|^2
     expected = 1.0 - a * s_A * v_ratio / max(E + a * a * s_A * (v_ratio - 1.0), p.d_floor)
     assert noisy.last["lam_est"] == pytest.approx(max(0.0, expected))
     assert noisy.last["lam"] < plain.last["lam"]

@@ -164,9 +164,13 @@ def test_photometric_rule_in_the_tracker_cancels_a_lighting_change(tmp_path: Pat
     peaks = {}
     for photometric in (False, True):
         tracker = build_tracker(
-            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
-            photometric=photometric, align_motion=False,
-        )  # fmt: skip
+            "htnn_adaptive",
+            weights=_random_weights(tmp_path),
+            record=True,
+            precision="fp32",
+            photometric=photometric,
+            align_motion=False,
+        )
         tracker.track(images, box)
         peaks[photometric] = float(tracker.diagnostics[0].M.max())
     assert peaks[False] > 0.05
@@ -225,9 +229,15 @@ def test_adaptive_options_run_together(tmp_path: Path) -> None:
     fluctuation) run together inside the tracker; on a static background the camera estimate is ~0."""
     images, boxes = _moving_square(5)
     tracker = build_tracker(
-        "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
-        align_model="affine", photometric=True, rescale=True, fluctuation="two_lag",
-    )  # fmt: skip
+        "htnn_adaptive",
+        weights=_random_weights(tmp_path),
+        record=True,
+        precision="fp32",
+        align_model="affine",
+        photometric=True,
+        rescale=True,
+        fluctuation="two_lag",
+    )
     out, _ = tracker.track(images, boxes[0])
     assert np.isfinite(out).all()
     shifts = np.array([d.camera_shift for d in tracker.diagnostics])
@@ -246,9 +256,13 @@ def test_camera_transport_moves_the_cann_state_with_a_pan(tmp_path: Path) -> Non
     box = np.array([68.0, 48.0, 24.0, 24.0])
     for transport in (False, True):
         tracker = build_tracker(
-            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
-            camera_transport=transport, velocity_transport=False,
-        )  # fmt: skip
+            "htnn_adaptive",
+            weights=_random_weights(tmp_path),
+            record=True,
+            precision="fp32",
+            camera_transport=transport,
+            velocity_transport=False,
+        )
         out, _ = tracker.track(images, box)
         assert np.allclose(out[:, 2:], 24.0, atol=0.5)  # no scale change, so one cell size throughout
         b = tracker.branch
@@ -283,9 +297,15 @@ def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: P
     images, box = _crossing_patch(speed=7, frames=10)
     for transport in (False, True):
         tracker = build_tracker(
-            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
-            nu_M=0.0, nu_AM=0.0, velocity_transport=transport, camera_transport=False,
-        )  # fmt: skip
+            "htnn_adaptive",
+            weights=_random_weights(tmp_path),
+            record=True,
+            precision="fp32",
+            nu_M=0.0,
+            nu_AM=0.0,
+            velocity_transport=transport,
+            camera_transport=False,
+        )
         out, _ = tracker.track(images, box)
         assert np.abs(np.diff(out[:, 0])).mean() == pytest.approx(7.0, abs=1.0)  # the tracker follows it
         b = tracker.branch
@@ -314,9 +334,13 @@ def test_motion_weight_follows_where_the_motion_is(tmp_path: Path) -> None:
             im[58:82, 60 + 4 * t : 84 + 4 * t] = patch
             images.append(np.ascontiguousarray(im).astype(np.uint8))
         tracker = build_tracker(
-            "htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32",
-            motion_weight=True, align_motion=align,
-        )  # fmt: skip
+            "htnn_adaptive",
+            weights=_random_weights(tmp_path),
+            record=True,
+            precision="fp32",
+            motion_weight=True,
+            align_motion=align,
+        )
         out, _ = tracker.track(images, box)
         assert out[:, 0] == pytest.approx(60 + 4 * np.arange(6), abs=1.5)  # on the patch throughout
         weights[pan, align] = np.array([d.motion_weight for d in tracker.diagnostics])
@@ -340,9 +364,16 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
         runs = {}
         for on in (False, True):
             tracker = build_tracker(
-                "htnn_adaptive", weights=weights, record=True, precision="fp32", nu_M=0.0, nu_AM=0.0,
-                velocity_transport=False, camera_transport=False, adapt_steps=on,
-            )  # fmt: skip
+                "htnn_adaptive",
+                weights=weights,
+                record=True,
+                precision="fp32",
+                nu_M=0.0,
+                nu_AM=0.0,
+                velocity_transport=False,
+                camera_transport=False,
+                adapt_steps=on,
+            )
             out, _ = tracker.track(images, box)
             lag = [np.abs(np.subtract(d.pos_ann, d.pos_cann)).sum() for d in tracker.diagnostics[4:]]
             runs[on] = (out, float(np.mean(lag)), [d.steps for d in tracker.diagnostics])
@@ -379,8 +410,12 @@ def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(origin
     truth = box[0] + 2.0 * np.arange(len(images))
     assert np.abs(out[:, 0] - truth).max() < 3.0
     off = build_tracker(
-        "htnn_adaptive", weights=original_weights, record=True, precision="fp32", confidence=False,
+        "htnn_adaptive",
+        weights=original_weights,
+        record=True,
+        precision="fp32",
+        confidence=False,
         lam_min=0.0,
-    )  # fmt: skip
+    )
     off.track(images, box)
     assert all(d.confidence is None for d in off.diagnostics)

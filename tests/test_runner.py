@@ -413,7 +413,10 @@ def test_variants_run_a_registry_tracker_under_their_own_label(data, tmp_path, c
         (["--variant", "x=nosuch"], "unknown tracker 'nosuch'"),
         (["--variant", "x=htnn:lambda"], "variant 'x': expected PARAM=VALUE"),
         (["--variant", "=htnn"], "expected a variant LABEL=NAME"),
-        (["--trackers", "htnn", "--variant", "htnn=htnn:lambda=1"], "tracker names must be unique"),
+        (
+            ["--trackers", "htnn", "--variant", "htnn=htnn:lambda=1"],
+            "tracker names must be unique: 'htnn' given twice",
+        ),
         ([], "no trackers given"),
     ):
         assert main(base + ["--force", *bad]) == 2

@@ -941,7 +941,8 @@ class AdaptiveLambda:
             "lam_est": lam_est,
             "alpha": alpha,
             "s_A": s_A,
-            "E_D2": self.mean_D2,
+            "E_D2": E_D2,  # this frame's, rule 13's where it is on
+            "mean_D2": self.mean_D2,  # rule 1's running E|D|^2
             "v_ratio": v_ratio,
         }
         return lam

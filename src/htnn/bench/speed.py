@@ -70,6 +70,7 @@ def run_speed_benchmark(
     """
     from htnn.datasets.devdata import dev_sequences, shared_weights
     from htnn.datasets.registry import open_sequence
+    from htnn.evaluation.runner import require_unique_labels
     from htnn.siamfc.network import resolve_precision
     from htnn.trackers.registry import build_tracker
 
@@ -83,11 +84,9 @@ def run_speed_benchmark(
     if weights is None:
         weights = shared_weights()
     precisions = list(dict.fromkeys(resolve_precision(p) for p in precisions))  # "auto" -> what runs
+    require_unique_labels([*trackers, *(label for label, _, _ in variants)])
     setups = {name: (name, {}) for name in trackers}
-    for label, name, params in variants:
-        if label in setups:
-            raise ValueError(f"tracker label {label!r} given twice")
-        setups[label] = (name, dict(params))
+    setups.update((label, (name, dict(params))) for label, name, params in variants)
     if not setups:
         raise ValueError("no trackers to time")
     keys = [(label, dtype) for dtype in precisions for label in setups]

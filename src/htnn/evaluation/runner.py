@@ -60,6 +60,7 @@ __all__ = [
     "parse_value",
     "parse_assignments",
     "parse_variant",
+    "require_unique_labels",
     "sha256_file",
     "atomic_write_text",
     "result_paths",
@@ -109,6 +110,15 @@ def parse_assignments(items: Iterable[str] | None) -> dict[str, Any]:
             raise ValueError(f"empty parameter name in {item!r}")
         out[key.strip()] = parse_value(value)
     return out
+
+
+def require_unique_labels(labels: SequenceABC[str]) -> None:
+    """Refuse a tracker label given twice (its result directory and summary rows would be overwritten)."""
+    seen: set[str] = set()
+    for label in labels:
+        if label in seen:
+            raise ValueError(f"tracker names must be unique: {label!r} given twice, in {list(labels)}")
+        seen.add(label)
 
 
 def parse_variant(text: str) -> tuple[str, str, dict[str, Any]]:
@@ -799,9 +809,7 @@ def run_evaluation(
         raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
     if not trackers:
         raise ValueError("no trackers given")
-    names = [t.name for t in trackers]
-    if len(set(names)) != len(names):
-        raise ValueError(f"tracker names must be unique, got {names}")
+    require_unique_labels([t.name for t in trackers])
     if skip_first is None:
         skip_first = "got" in dataset.name.lower().replace("-", "")
     out = Path(out)
