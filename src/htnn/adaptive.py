@@ -222,8 +222,10 @@ Rule 10: report the likelier track while the two are apart (``report``).
     1-3 cells, but the two centres differ by 1.0-2.7 px on average; on Surfer the fused centre is the
     farther from the ground truth on 302 of 364 agreed frames). "corrected" reports ANN^SiamFC's box moved
     by this frame's correction alone, (fused peak - ANN peak) cells times the cell: ANN^SiamFC's box
-    exactly on every frame the fusion does not move the peak. Built, declared, measured on the tuning
-    splits (``docs/results/adaptive/README.md``, Tuning, "Seventeenth session").
+    exactly on every frame the fusion does not move the peak. Measured on the two tuning splits under a
+    declared rule: ANN^SiamFC to a tenth of a point (+0.01 / -0.04 and -0.09 / -0.07 Pr / SR), below the
+    default (-0.28 / -0.23 summed): the default's gain there is the fused track's own crops, not the
+    frame's correction (``docs/results/adaptive/README.md``, Tuning, "Seventeenth session"): off.
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
