@@ -551,7 +551,7 @@ def test_rule_10_anchored_reports_ann_siamfc_size_where_the_tracks_agree(monkeyp
     assert np.array_equal(own[5:], shadow[5:])
 
 
-@pytest.mark.parametrize("report", ["shadow", "anchored", "corrected"])
+@pytest.mark.parametrize("report", ["shadow", "anchored", "corrected", "midpoint"])
 def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
     tmp_path: Path, report: str
 ) -> None:
@@ -560,7 +560,8 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
     reports the default's box (``report="fused"``), ``"anchored"`` the default's centre with the
     ``siamfc`` tracker's size, and ``"corrected"`` the ``siamfc`` tracker's box moved by the frame's fusion
     correction (the fused peak's cells from the ANN's, times the cell): on frames without one, exactly its
-    box; there the centre lies within the bump's reach of ANN^SiamFC's."""
+    box; ``"midpoint"`` the mean of the default's and the ``siamfc`` tracker's centres; there the centre
+    lies within the bump's reach of ANN^SiamFC's."""
     frames, box, weights = _textured_scene_with_random_weights(
         tmp_path, 20, seed=2, shape=(160, 260), start=(60, 60), velocity=(0, 5)
     )
@@ -580,6 +581,10 @@ def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the
         assert np.allclose(out[~apart, 2:], expected[~apart, 2:], atol=1e-9)
     if report == "anchored":
         assert np.allclose(centre(out[~apart]), centre(fused[~apart]), atol=1e-9)
+    if report == "midpoint":
+        mean = (centre(fused[~apart]) + centre(expected[~apart])) / 2
+        assert np.allclose(centre(out[~apart]), mean, atol=1e-9)
+        assert np.abs(centre(fused[~apart]) - centre(expected[~apart])).max() > 0.1  # the case tests a mean
     if report == "corrected":
         cells = np.array([(0, 0)] + [np.subtract(d.pos_final, d.pos_ann) for d in tracker.diagnostics])
         moved = centre(out) - centre(expected)  # (x, y) pixels against the grid's (row, col) cells

@@ -226,6 +226,15 @@ Rule 10: report the likelier track while the two are apart (``report``).
     declared rule: ANN^SiamFC to a tenth of a point (+0.01 / -0.04 and -0.09 / -0.07 Pr / SR), below the
     default (-0.28 / -0.23 summed): the default's gain there is the fused track's own crops, not the
     frame's correction (``docs/results/adaptive/README.md``, Tuning, "Seventeenth session"): off.
+    ``"midpoint"`` (eighteenth session): where the tracks agree, the fused centre x_F and ANN^SiamFC's x_S
+    are two estimates of one centre, each from its own crops. The convex weight w minimising the MSE of
+    w x_F + (1 - w) x_S is w* = (s_S - c) / (s_F + s_S - 2 c) (variances s_F, s_S, covariance c of their
+    errors); D = x_F - x_S identifies only E|D|^2 = s_F + s_S - 2 c, not s_F - s_S, and the seventeenth
+    session's diagnosis found the two equally far from the ground truth on agreed frames (to 0.1-0.7 px on
+    the seven real sequences where they differ), so s_F = s_S and w* = 1/2 whatever c, with MSE (s + c) / 2:
+    below either track's s wherever their crops decorrelate the errors (c < s, which a nonzero D shows).
+    The midpoint is also the minimax weight when the sign of s_F - s_S is unknown. Reported: the mean of
+    the two centres with ANN^SiamFC's size; apart, ANN^SiamFC's box as in "anchored".
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -366,7 +375,9 @@ ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
 #: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
 LAG_TARGETS = ("tolerance", "mse")
-REPORTS = ("fused", "likelier", "shadow", "anchored", "corrected")
+REPORTS = ("fused", "likelier", "shadow", "anchored", "corrected", "midpoint")
+# the reports that are ANN^SiamFC's box on every frame the two tracks are apart (rule 10's minimax forms)
+MINIMAX_REPORTS = ("shadow", "anchored", "corrected", "midpoint")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -469,8 +480,9 @@ class AdaptiveParams:
             ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
             ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
             ANN^SiamFC's size) or ``"corrected"`` (as "shadow", and where they agree ANN^SiamFC's box moved by
-            the frame's fusion correction); the last four need ``shadow="always"``, and without rule 8
-            (``arbitrate=False``) there is no shadow and the fused box is reported.
+            the frame's fusion correction) or ``"midpoint"`` (as "shadow", and where they agree the mean
+            of the two tracks' centres with ANN^SiamFC's size); the last five need ``shadow="always"``, and
+            without rule 8 (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.

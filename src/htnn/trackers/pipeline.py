@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from htnn.adaptive import (
+    MINIMAX_REPORTS,
     SCORE_LLR,
     SCORE_LLR_AGREED,
     AdaptiveLambda,
@@ -384,9 +385,7 @@ class HybridTracker(Tracker):
         report = cfg.adaptive.report if cfg.adaptive is not None else "fused"
         likelier = self._parting_evidence is not None and self._parting_evidence > 0.0
         reported_shadow = (
-            parted
-            and not switched
-            and (report in ("shadow", "anchored", "corrected") or (report == "likelier" and likelier))
+            parted and not switched and (report in MINIMAX_REPORTS or (report == "likelier" and likelier))
         )
         if reported_shadow:
             box = self._shadow.box.copy()
@@ -398,6 +397,10 @@ class HybridTracker(Tracker):
             # drift of the fused track's own crops (each track's map is centred on its own last estimate)
             move = correction if correction is not None else 0.0
             box = box_from_centre(self._shadow.center + move, self._shadow.target_sz)
+        elif report == "midpoint" and not switched and self._shadow is not None:
+            # the tracks agree: two estimates of one centre with equal error variance, so the MSE-optimal
+            # convex weight is 1/2 whatever their covariance (rule 10's "midpoint")
+            box = box_from_centre((self.branch.center + self._shadow.center) / 2, self._shadow.target_sz)
 
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
