@@ -234,7 +234,9 @@ Rule 10: report the likelier track while the two are apart (``report``).
     the seven real sequences where they differ), so s_F = s_S and w* = 1/2 whatever c, with MSE (s + c) / 2:
     below either track's s wherever their crops decorrelate the errors (c < s, which a nonzero D shows).
     The midpoint is also the minimax weight when the sign of s_F - s_S is unknown. Reported: the mean of
-    the two centres with ANN^SiamFC's size; apart, ANN^SiamFC's box as in "anchored".
+    the two centres with ANN^SiamFC's size; apart, ANN^SiamFC's box as in "anchored". Measured on the two
+    tuning splits under a declared rule: +0.19 / +0.08 Pr / SR summed against ANN^SiamFC, -0.01 / -0.04
+    against the default (``docs/results/adaptive/README.md``, Tuning, "Eighteenth session"): off.
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
