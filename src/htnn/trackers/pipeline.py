@@ -389,18 +389,9 @@ class HybridTracker(Tracker):
         )
         if reported_shadow:
             box = self._shadow.box.copy()
-        elif report == "anchored" and not switched and self._shadow is not None:
-            # the tracks agree: the fused centre with ANN^SiamFC's size (the size is not fused, rule 9)
-            box = box_from_centre(self.branch.center, self._shadow.target_sz)
-        elif report == "corrected" and not switched and self._shadow is not None:
-            # the tracks agree: ANN^SiamFC's box moved by this frame's fusion correction only, not by the
-            # drift of the fused track's own crops (each track's map is centred on its own last estimate)
-            move = correction if correction is not None else 0.0
-            box = box_from_centre(self._shadow.center + move, self._shadow.target_sz)
-        elif report == "midpoint" and not switched and self._shadow is not None:
-            # the tracks agree: two estimates of one centre with equal error variance, so the MSE-optimal
-            # convex weight is 1/2 whatever their covariance (rule 10's "midpoint")
-            box = box_from_centre((self.branch.center + self._shadow.center) / 2, self._shadow.target_sz)
+        elif report in ("anchored", "corrected", "midpoint") and not switched and self._shadow is not None:
+            # the tracks agree: a centre from the two tracks with ANN^SiamFC's size (not fused, rule 9)
+            box = box_from_centre(self._agreed_centre(report, correction), self._shadow.target_sz)
 
         if self.record:
             f32 = lambda a: None if a is None else np.asarray(a, dtype=np.float32)  # noqa: E731
@@ -466,6 +457,18 @@ class HybridTracker(Tracker):
     def _bump_reach_sq(self) -> float:
         """The bump's reach sqrt(2) a (Eq. remote_peak_pull), squared, in grid cells."""
         return 2 * (self.config.cann.a * self.branch.n / (2 * np.pi)) ** 2
+
+    def _agreed_centre(self, report: str, correction: np.ndarray | None) -> np.ndarray:
+        """Rule 10: the centre reported on a frame where the fused track and ANN^SiamFC's agree."""
+        if report == "anchored":
+            return self.branch.center
+        if report == "corrected":
+            # ANN^SiamFC's centre moved by this frame's fusion correction only, not by the drift of the fused
+            # track's own crops (each track's map is centred on its own last estimate)
+            return self._shadow.center + (correction if correction is not None else 0.0)
+        # "midpoint": two estimates of one centre with equal error variance, so the MSE-optimal convex
+        # weight is 1/2 whatever their covariance
+        return (self.branch.center + self._shadow.center) / 2
 
     def _share_size(self, frame: AnnFrame) -> np.ndarray:
         """Rule 9: where the shadow's centre is within the bump's reach of the fused one, take its size."""
