@@ -1,0 +1,223 @@
+"""Where the default's two tracks part, which one holds the target, by the state of rule 8's test.
+
+The default (``htnn_adaptive``, ``report=anchored``) runs ANN^SiamFC beside the fused track; on a frame
+where the two are farther apart than the bump's reach the box reported is ANN^SiamFC's, whatever rule 8's
+test between them says. Rule 10 changes only the box reported, never the tracks, so one pass per sequence
+gives, frame by frame, both tracks' boxes and the test's state: still undecided, or decided for the fused
+track (a decision for ANN^SiamFC hands the tracker over, and the tracks agree again). From those the
+script counts, on the parted frames with ground truth, the frames where each track is within 20 px of the
+target (Pr's hit) and overlaps it by more than 0.5 (SR's), by state and by frames since the parting began;
+and, exactly, the Pr and SR of three reports of the same tracks:
+
+- ``anchored``: the default (ANN^SiamFC's box apart; where the tracks agree the fused centre with
+  ANN^SiamFC's size), checked against ``--check CSV`` (an ``htnn eval`` per_sequence.csv of the default);
+- ``decided``: as anchored, but the fused box on the parted frames after the test decided for the fused
+  track (the report follows the test's verdict; while it is undecided, the minimax choice);
+- ``fused``: the fused track's own box on every frame (``report=fused``, the fourteenth session's default).
+
+Every finished sequence is one JSON line in ``OUT/partings.jsonl`` (an interrupted run resumes where it
+stopped); ``OUT/partings.csv`` holds the per-sequence counts and metrics.
+
+    python docs/results/adaptive/tuning/partings.py --dataset got10k --root /tmp/gen_long \\
+        --dataset-opt subset=val --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth \\
+        --out /tmp/partings_long \\
+        --sequences Synth_Val_000026 Synth_Val_000060
+    python docs/results/adaptive/tuning/partings.py --dataset dev --root ../shared/data --stride 1 ...
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from htnn.datasets.registry import load_dataset
+from htnn.evaluation.metrics import center_error, evaluate_sequence, iou
+from htnn.evaluation.runner import absent_mask
+from htnn.trackers.base import validate_box
+from htnn.trackers.registry import build_tracker
+
+#: frames since the parting began, in bins of this many
+BIN = 5
+#: the last bin holds every later frame
+LAST_BIN = 5
+
+
+def _options(pairs: list[str]) -> dict[str, str]:
+    return dict(p.split("=", 1) for p in pairs)
+
+
+def _sequence(args: argparse.Namespace, name: str):
+    seq = load_dataset(args.dataset, args.root, **_options(args.dataset_opt))[name]
+    return seq.subsample(args.stride) if args.stride != 1 else seq
+
+
+def track(job: tuple[argparse.Namespace, str]) -> dict:
+    """One pass of the default over sequence ``name``: both tracks' boxes and the test's state per frame."""
+    args, name = job
+    seq = _sequence(args, name)
+    tracker = build_tracker("htnn_adaptive", weights=args.weights)
+    tracker.record = True
+    first = seq.frame(0)
+    init = validate_box(seq.init_box, first.shape, where="initial box")
+    tracker.init(first, init)
+    fused, shadow, parted, switched, decided = [], [], [], [], []
+    for i in range(1, len(seq)):
+        tracker.update(seq.frame(i))
+        d = tracker.diagnostics[-1]
+        fused.append(tracker.branch.box.tolist())
+        shadow.append(tracker._shadow.box.tolist())
+        parted.append(bool(d.reported_shadow))
+        switched.append(bool(d.switched))
+        decided.append(bool(tracker._parted_tested))  # this parting's test ended for the fused track
+        tracker.diagnostics.clear()  # the maps are not needed: keep memory flat on long sequences
+    return dict(
+        sequence=name,
+        init=init.tolist(),
+        fused=fused,
+        shadow=shadow,
+        parted=parted,
+        switched=switched,
+        decided=decided,
+    )
+
+
+def _centre(b: np.ndarray) -> np.ndarray:
+    return b[:, :2] + (b[:, 2:] - 1) / 2
+
+
+def reports(rec: dict) -> dict[str, np.ndarray]:
+    """The three reports of one recorded pass (boxes of frames 1..N-1)."""
+    fu, sh = np.asarray(rec["fused"]), np.asarray(rec["shadow"])
+    par, sw, dec = (np.asarray(rec[k], bool) for k in ("parted", "switched", "decided"))
+    c = _centre(fu)
+    agreed = np.column_stack([c[:, 0] - (sh[:, 2] - 1) / 2, c[:, 1] - (sh[:, 3] - 1) / 2, sh[:, 2], sh[:, 3]])
+    agreed = np.where(sw[:, None], fu, agreed)  # a hand-over frame reports the new track's own box
+    anchored = np.where(par[:, None], sh, agreed)
+    decided = np.where((par & ~dec)[:, None], sh, np.where(par[:, None], fu, agreed))
+    return {"anchored": anchored, "decided": decided, "fused": fu}
+
+
+def analyse(rec: dict, gt: np.ndarray, absent: np.ndarray | None, skip_first: bool) -> dict:
+    """Counts by state and frames since the parting, and the three reports' Pr / SR (percent)."""
+    out: dict = {"sequence": rec["sequence"], "frames": len(gt)}
+    for label, p in reports(rec).items():
+        m = evaluate_sequence(np.vstack([rec["init"], p]), gt, absent=absent, skip_first=skip_first)
+        out[f"{label}_pr"], out[f"{label}_sr"] = 100.0 * m.precision, 100.0 * m.success_rate
+    gt = gt[1:]
+    valid = np.all(np.isfinite(gt), 1) & (gt[:, 2] > 0) & (gt[:, 3] > 0)
+    if absent is not None:
+        valid &= ~np.asarray(absent, bool)[1:]
+    fu, sh = np.asarray(rec["fused"]), np.asarray(rec["shadow"])
+    hit = {
+        "fused_pr": center_error(fu, gt) < 20,
+        "shadow_pr": center_error(sh, gt) < 20,
+        "fused_sr": iou(fu, gt) > 0.5,
+        "shadow_sr": iou(sh, gt) > 0.5,
+    }
+    counts: dict[str, list[int]] = {}
+    k = 0
+    for i, p in enumerate(rec["parted"]):
+        k = k + 1 if p else 0
+        if not (p and valid[i]):
+            continue
+        state = "decided" if rec["decided"][i] else "undecided"
+        key = f"{state}:{min((k - 1) // BIN, LAST_BIN)}"
+        row = counts.setdefault(key, [0, 0, 0, 0, 0])
+        row[0] += 1
+        for j, h in enumerate(("fused_pr", "shadow_pr", "fused_sr", "shadow_sr")):
+            row[j + 1] += int(hit[h][i])
+    out["counts"] = counts
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dataset", default="got10k")
+    ap.add_argument("--root", required=True)
+    ap.add_argument("--dataset-opt", action="append", default=[])
+    ap.add_argument("--stride", type=int, default=1)
+    ap.add_argument("--weights", required=True)
+    ap.add_argument("--out", required=True, type=Path)
+    ap.add_argument("--sequences", nargs="*")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--check", type=Path, help="per_sequence.csv of the default: its Pr / SR must match")
+    ap.add_argument(
+        "--check-tracker", default="htnn_adaptive_anchored", help="the default's label in --check"
+    )
+    args = ap.parse_args()
+    ds = load_dataset(args.dataset, args.root, **_options(args.dataset_opt))
+    names = args.sequences or list(ds.names)
+    skip_first = "got" in ds.name.lower().replace("-", "")
+    args.out.mkdir(parents=True, exist_ok=True)
+    log = args.out / "partings.jsonl"
+    done = {}
+    if log.is_file():
+        for line in log.read_text().splitlines():
+            r = json.loads(line)
+            done[r["sequence"]] = r
+    todo = [n for n in names if n not in done]
+    with mp.Pool(args.workers) as pool, log.open("a") as fh:
+        for rec in tqdm(
+            pool.imap_unordered(track, [(args, n) for n in todo]), total=len(todo), desc="partings"
+        ):
+            seq = _sequence(args, rec["sequence"])
+            r = analyse(rec, seq.boxes, absent_mask(seq), skip_first)
+            fh.write(json.dumps(r) + "\n")
+            fh.flush()
+            done[r["sequence"]] = r
+    rows = [done[n] for n in names]
+    total: dict[str, np.ndarray] = {}
+    for r in rows:
+        for key, c in r["counts"].items():
+            total[key] = total.get(key, np.zeros(5, int)) + c
+    print("parted frames with ground truth, by the test's state and frames since the parting began:")
+    print("state:bin  frames  fused Pr hits  ANN^SiamFC Pr hits  fused SR hits  ANN^SiamFC SR hits")
+    for key in sorted(total):
+        state, b = key.split(":")
+        lo = int(b) * BIN + 1
+        span = f"{lo}-{lo + BIN - 1}" if int(b) < LAST_BIN else f"{lo}+"
+        print(f"{state:>9} {span:>6} " + " ".join(f"{v:>8d}" for v in total[key]))
+    n = len(rows)
+    for label in ("decided", "fused"):
+        dpr = sum(r[f"{label}_pr"] - r["anchored_pr"] for r in rows) / n
+        dsr = sum(r[f"{label}_sr"] - r["anchored_sr"] for r in rows) / n
+        print(f"{label} - anchored over the {n} sequences run: {dpr:+.2f} / {dsr:+.2f} (mean Pr / SR points)")
+    if args.check is not None:
+        stored = {
+            r["sequence"]: (100 * float(r["precision"]), 100 * float(r["success_rate"]))
+            for r in csv.DictReader(args.check.open())
+            if r["tracker"] == args.check_tracker
+        }
+        bad = [
+            r["sequence"]
+            for r in rows
+            if max(
+                abs(r["anchored_pr"] - stored[r["sequence"]][0]),
+                abs(r["anchored_sr"] - stored[r["sequence"]][1]),
+            )
+            > 1e-6
+        ]
+        print(
+            f"anchored against {args.check}: {n - len(bad)} of {n} identical"
+            + (f"; differ: {bad}" if bad else "")
+        )
+    with (args.out / "partings.csv").open("w", newline="") as fh:
+        keys = ["sequence", "frames"] + [
+            f"{a}_{m}" for a in ("anchored", "decided", "fused") for m in ("pr", "sr")
+        ]
+        w = csv.writer(fh)
+        w.writerow(keys + ["parted_frames", "decided_frames"])
+        for r in rows:
+            parted = sum(c[0] for c in r["counts"].values())
+            dec = sum(c[0] for k, c in r["counts"].items() if k.startswith("decided"))
+            w.writerow([r[k] if not isinstance(r[k], float) else f"{r[k]:.4f}" for k in keys] + [parted, dec])
+
+
+if __name__ == "__main__":
+    main()
