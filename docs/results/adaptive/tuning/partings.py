@@ -15,6 +15,9 @@ and, exactly, the Pr and SR of three reports of the same tracks:
   track (the report follows the test's verdict; while it is undecided, the minimax choice);
 - ``fused``: the fused track's own box on every frame (``report=fused``, the fourteenth session's default).
 
+Boxes are scored unrounded; ``htnn eval`` scores them rounded to 3 decimals, so a frame at a threshold can
+count differently (factor 3's Woman: one frame of SR, IoU 0.49999 against 0.500003).
+
 Every finished sequence is one JSON line in ``OUT/partings.jsonl`` (an interrupted run resumes where it
 stopped); ``OUT/partings.csv`` holds the per-sequence counts and metrics.
 
