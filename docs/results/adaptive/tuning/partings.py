@@ -9,8 +9,8 @@ script counts, on the parted frames with ground truth, the frames where each tra
 target (Pr's hit) and overlaps it by more than 0.5 (SR's), by state and by frames since the parting began;
 and, exactly, the Pr and SR of three reports of the same tracks:
 
-- ``anchored``: the default (ANN^SiamFC's box apart; where the tracks agree the fused centre with
-  ANN^SiamFC's size), checked against ``--check CSV`` (an ``htnn eval`` per_sequence.csv of the default);
+- ``anchored``: the default, the box the tracker returned (ANN^SiamFC's apart; where the tracks agree the
+  fused centre with ANN^SiamFC's size), checked against ``--check CSV`` (an ``htnn eval`` per_sequence.csv);
 - ``decided``: as anchored, but the fused box on the parted frames after the test decided for the fused
   track (the report follows the test's verdict; while it is undecided, the minimax choice);
 - ``fused``: the fused track's own box on every frame (``report=fused``, the fourteenth session's default).
@@ -40,7 +40,14 @@ import numpy as np
 from tqdm import tqdm
 
 from htnn.datasets.registry import load_dataset
-from htnn.evaluation.metrics import center_error, evaluate_sequence, iou
+from htnn.evaluation.metrics import (
+    PRECISION_THRESHOLD,
+    SUCCESS_THRESHOLD,
+    center_error,
+    evaluate_sequence,
+    evaluation_mask,
+    iou,
+)
 from htnn.evaluation.runner import absent_mask
 from htnn.trackers.base import validate_box
 from htnn.trackers.registry import build_tracker
@@ -60,68 +67,51 @@ def _sequence(args: argparse.Namespace, name: str):
     return seq.subsample(args.stride) if args.stride != 1 else seq
 
 
-def track(job: tuple[argparse.Namespace, str]) -> dict:
-    """One pass of the default over sequence ``name``: both tracks' boxes and the test's state per frame."""
-    args, name = job
+def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
+    """One pass of the default over sequence ``name``, analysed (:func:`analyse`)."""
+    args, name, skip_first = job
     seq = _sequence(args, name)
     tracker = build_tracker("htnn_adaptive", weights=args.weights)
     tracker.record = True
     first = seq.frame(0)
     init = validate_box(seq.init_box, first.shape, where="initial box")
     tracker.init(first, init)
-    fused, shadow, parted, switched, decided = [], [], [], [], []
+    rec: dict[str, list] = {"reported": [init], "fused": [init], "shadow": [init], "parted": [False]}
+    rec["decided"] = [False]
     for i in range(1, len(seq)):
-        tracker.update(seq.frame(i))
-        d = tracker.diagnostics[-1]
-        fused.append(tracker.branch.box.tolist())
-        shadow.append(tracker._shadow.box.tolist())
-        parted.append(bool(d.reported_shadow))
-        switched.append(bool(d.switched))
-        decided.append(bool(tracker._parted_tested))  # this parting's test ended for the fused track
+        rec["reported"].append(np.asarray(tracker.update(seq.frame(i))))  # the default's box
+        rec["fused"].append(tracker.branch.box)
+        rec["shadow"].append(tracker._shadow.box)
+        rec["parted"].append(bool(tracker.diagnostics[-1].reported_shadow))
+        rec["decided"].append(bool(tracker._parted_tested))  # this parting's test ended for the fused track
         tracker.diagnostics.clear()  # the maps are not needed: keep memory flat on long sequences
-    return dict(
-        sequence=name,
-        init=init.tolist(),
-        fused=fused,
-        shadow=shadow,
-        parted=parted,
-        switched=switched,
-        decided=decided,
-    )
+    return analyse(name, {k: np.asarray(v) for k, v in rec.items()}, seq.boxes, absent_mask(seq), skip_first)
 
 
-def _centre(b: np.ndarray) -> np.ndarray:
-    return b[:, :2] + (b[:, 2:] - 1) / 2
+def reports(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The three reports of one recorded pass (N x 4 boxes, frame 0 the initial box)."""
+    follow = (rec["parted"] & rec["decided"])[:, None]  # apart, and the test kept the fused track
+    return {
+        "anchored": rec["reported"],
+        "decided": np.where(follow, rec["fused"], rec["reported"]),
+        "fused": rec["fused"],
+    }
 
 
-def reports(rec: dict) -> dict[str, np.ndarray]:
-    """The three reports of one recorded pass (boxes of frames 1..N-1)."""
-    fu, sh = np.asarray(rec["fused"]), np.asarray(rec["shadow"])
-    par, sw, dec = (np.asarray(rec[k], bool) for k in ("parted", "switched", "decided"))
-    c = _centre(fu)
-    agreed = np.column_stack([c[:, 0] - (sh[:, 2] - 1) / 2, c[:, 1] - (sh[:, 3] - 1) / 2, sh[:, 2], sh[:, 3]])
-    agreed = np.where(sw[:, None], fu, agreed)  # a hand-over frame reports the new track's own box
-    anchored = np.where(par[:, None], sh, agreed)
-    decided = np.where((par & ~dec)[:, None], sh, np.where(par[:, None], fu, agreed))
-    return {"anchored": anchored, "decided": decided, "fused": fu}
-
-
-def analyse(rec: dict, gt: np.ndarray, absent: np.ndarray | None, skip_first: bool) -> dict:
+def analyse(
+    name: str, rec: dict[str, np.ndarray], gt: np.ndarray, absent: np.ndarray | None, skip_first: bool
+) -> dict:
     """Counts by state and frames since the parting, and the three reports' Pr / SR (percent)."""
-    out: dict = {"sequence": rec["sequence"], "frames": len(gt)}
+    out: dict = {"sequence": name, "frames": len(gt)}
     for label, p in reports(rec).items():
-        m = evaluate_sequence(np.vstack([rec["init"], p]), gt, absent=absent, skip_first=skip_first)
+        m = evaluate_sequence(p, gt, absent=absent, skip_first=skip_first)
         out[f"{label}_pr"], out[f"{label}_sr"] = 100.0 * m.precision, 100.0 * m.success_rate
-    gt = gt[1:]
-    valid = np.all(np.isfinite(gt), 1) & (gt[:, 2] > 0) & (gt[:, 3] > 0)
-    if absent is not None:
-        valid &= ~np.asarray(absent, bool)[1:]
-    fu, sh = np.asarray(rec["fused"]), np.asarray(rec["shadow"])
+    valid = evaluation_mask(gt, absent, skip_first=True)  # frame 0 is never parted
     hit = {
-        "fused_pr": center_error(fu, gt) < 20,
-        "shadow_pr": center_error(sh, gt) < 20,
-        "fused_sr": iou(fu, gt) > 0.5,
-        "shadow_sr": iou(sh, gt) > 0.5,
+        "fused_pr": center_error(rec["fused"], gt) < PRECISION_THRESHOLD,
+        "shadow_pr": center_error(rec["shadow"], gt) < PRECISION_THRESHOLD,
+        "fused_sr": iou(rec["fused"], gt) > SUCCESS_THRESHOLD,
+        "shadow_sr": iou(rec["shadow"], gt) > SUCCESS_THRESHOLD,
     }
     counts: dict[str, list[int]] = {}
     k = 0
@@ -166,11 +156,8 @@ def main() -> None:
             done[r["sequence"]] = r
     todo = [n for n in names if n not in done]
     with mp.Pool(args.workers) as pool, log.open("a") as fh:
-        for rec in tqdm(
-            pool.imap_unordered(track, [(args, n) for n in todo]), total=len(todo), desc="partings"
-        ):
-            seq = _sequence(args, rec["sequence"])
-            r = analyse(rec, seq.boxes, absent_mask(seq), skip_first)
+        jobs = [(args, n, skip_first) for n in todo]
+        for r in tqdm(pool.imap_unordered(track, jobs), total=len(todo), desc="partings"):
             fh.write(json.dumps(r) + "\n")
             fh.flush()
             done[r["sequence"]] = r
