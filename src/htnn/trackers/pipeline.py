@@ -136,6 +136,9 @@ class FrameDiagnostics:
     motion_weight: float | None = None  # rule 11: the factor on nu_M and nu_AM in this frame's drive
     steps: int | None = None  # rule 12: the CANN steps this frame ran (None: the paper's L)
     confidence: float | None = None  # rule 13: the ANN map's w^2 / PSR^2 against its running mean
+    score_shadow: float | None = None  # rule 8: r_S, ANN^SiamFC's track's peak score (raw)
+    score_fused: float | None = None  # rule 8: r_F, the best within the bump's reach of the fused choice
+    score_reference: float | None = None  # rule 8: the reference the test divides both scores by
 
 
 def to_gray(image: np.ndarray) -> np.ndarray:
@@ -321,7 +324,7 @@ class HybridTracker(Tracker):
             # the estimation fusion's move of the centre away from the ANN's own peak (rule 10 "corrected")
             correction = np.subtract(loc, pos_ann) * self.branch.cell_size(ann)
 
-        evidence, switched, parted = None, False, False
+        evidence, switched, parted, fused_score = None, False, False, None
         if cfg.adaptive is not None and cfg.adaptive.arbitrate and S_H is not None:
             if self._score_ref is None:
                 self._score_ref = float(ann.R[pos_ann])
@@ -340,7 +343,8 @@ class HybridTracker(Tracker):
                     elif self._arbiter is None and not self._parted_tested:  # a CUSUM is never "fused"
                         self._arbiter = self._new_arbiter()
                     if self._arbiter is not None:
-                        verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
+                        fused_score = _peak_near(ann.R, loc, bump_sq)
+                        verdict = self._arbiter.step(shadow_score, fused_score)
                         evidence = self._parting_evidence = self._arbiter.evidence
                         if verdict == "shadow":
                             switched = True
@@ -354,7 +358,8 @@ class HybridTracker(Tracker):
                     self._arbiter = self._new_arbiter()
             elif shadow_score is not None:
                 # the fused track's score near its own choice (the shadow's choice is its own peak)
-                verdict = self._arbiter.step(shadow_score, _peak_near(ann.R, loc, bump_sq))
+                fused_score = _peak_near(ann.R, loc, bump_sq)
+                verdict = self._arbiter.step(shadow_score, fused_score)
                 evidence = self._arbiter.evidence
                 met = not self._apart(loc, ann, bump_sq)
                 if verdict == "shadow" or (met and self._arbiter.undecided_verdict() == "shadow"):
@@ -419,6 +424,9 @@ class HybridTracker(Tracker):
                     motion_weight=motion_w,
                     steps=steps,
                     confidence=self._confidence(),
+                    score_shadow=shadow_score,
+                    score_fused=fused_score,
+                    score_reference=self._score_ref,
                 )
             )
         return box

@@ -78,14 +78,28 @@ def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
     tracker.init(first, init)
     rec: dict[str, list] = {"reported": [init], "fused": [init], "shadow": [init], "parted": [False]}
     rec["decided"] = [False]
+    nan = float("nan")
+    for key in ("switched", "evidence", "score_shadow", "score_fused", "score_reference"):
+        rec[key] = [False if key == "switched" else nan]
     for i in range(1, len(seq)):
         rec["reported"].append(np.asarray(tracker.update(seq.frame(i))))  # the default's box
         rec["fused"].append(tracker.branch.box)
         rec["shadow"].append(tracker._shadow.box)
-        rec["parted"].append(bool(tracker.diagnostics[-1].reported_shadow))
+        d = tracker.diagnostics[-1]
+        rec["parted"].append(bool(d.reported_shadow))
         rec["decided"].append(bool(tracker._parted_tested))  # this parting's test ended for the fused track
+        rec["switched"].append(bool(d.switched))
+        for key in ("evidence", "score_shadow", "score_fused", "score_reference"):
+            v = getattr(d, key)
+            rec[key].append(nan if v is None else float(v))
         tracker.diagnostics.clear()  # the maps are not needed: keep memory flat on long sequences
-    return analyse(name, {k: np.asarray(v) for k, v in rec.items()}, seq.boxes, absent_mask(seq), skip_first)
+    arrays = {k: np.asarray(v) for k, v in rec.items()}
+    absent = absent_mask(seq)
+    if args.records is not None:  # every frame of both tracks, for reports computed afterwards
+        extra = {} if absent is None else {"absent": absent}
+        path = args.records / f"{name}.npz"
+        np.savez_compressed(path, gt=seq.boxes, skip_first=skip_first, **arrays, **extra)
+    return analyse(name, arrays, seq.boxes, absent, skip_first)
 
 
 def reports(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
@@ -139,6 +153,11 @@ def main() -> None:
     ap.add_argument("--out", required=True, type=Path)
     ap.add_argument("--sequences", nargs="*")
     ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument(
+        "--records",
+        type=Path,
+        help="also write RECORDS/<sequence>.npz: both tracks' boxes, rule 8's state and scores per frame",
+    )
     ap.add_argument("--check", type=Path, help="per_sequence.csv of the default: its Pr / SR must match")
     ap.add_argument(
         "--check-tracker", default="htnn_adaptive_anchored", help="the default's label in --check"
@@ -148,6 +167,8 @@ def main() -> None:
     names = args.sequences or list(ds.names)
     skip_first = "got" in ds.name.lower().replace("-", "")
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.records is not None:
+        args.records.mkdir(parents=True, exist_ok=True)
     log = args.out / "partings.jsonl"
     done = {}
     if log.is_file():
