@@ -79,8 +79,9 @@ def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
     rec: dict[str, list] = {"reported": [init], "fused": [init], "shadow": [init], "parted": [False]}
     rec["decided"] = [False]
     nan = float("nan")
-    for key in ("switched", "evidence", "score_shadow", "score_fused", "score_reference"):
+    for key in ("switched", "evidence", "score_shadow", "score_fused", "score_reference", "reach_px"):
         rec[key] = [False if key == "switched" else nan]
+    reach_cells = float(np.sqrt(tracker._bump_reach_sq()))
     for i in range(1, len(seq)):
         rec["reported"].append(np.asarray(tracker.update(seq.frame(i))))  # the default's box
         rec["fused"].append(tracker.branch.box)
@@ -92,6 +93,8 @@ def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
         for key in ("evidence", "score_shadow", "score_fused", "score_reference"):
             v = getattr(d, key)
             rec[key].append(nan if v is None else float(v))
+        b = tracker._shadow  # the bump's reach in image pixels at ANN^SiamFC's next search scale
+        rec["reach_px"].append(reach_cells * b.params.cell_pixels * b.x_sz / b.params.instance_sz)
         tracker.diagnostics.clear()  # the maps are not needed: keep memory flat on long sequences
     arrays = {k: np.asarray(v) for k, v in rec.items()}
     absent = absent_mask(seq)
