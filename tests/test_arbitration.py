@@ -551,6 +551,40 @@ def test_rule_10_anchored_reports_ann_siamfc_size_where_the_tracks_agree(monkeyp
     assert np.array_equal(own[5:], shadow[5:])
 
 
+def test_rule_10_verdict_follows_the_fused_track_only_after_h_s_was_rejected(monkeypatch, tmp_path) -> None:
+    """``report="verdict"``. (a) The look-alike out-scores the target (10.6 against 9.5) 15 px away:
+    ANN^SiamFC takes it on frame 2, the fused track stays on the target, and the evidence -1.53 a frame
+    reaches Wald's lower boundary -log 19 on frame 3. Frame 2 (undecided): ANN^SiamFC's box, as
+    "anchored"; frames 3-11 (H_S rejected): the fused track's own box, on the target. (b) The dim jump
+    (evidence +1.21 a frame for the shadow, its presence never shown): the test runs out its horizon on
+    frame 16 and ends for the fused track without a verdict, so ANN^SiamFC's box is reported on every
+    parted frame, 2-19, before and after the horizon. The tracks themselves are the default's in both."""
+    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="verdict")
+    assert np.array_equal(own, plain)
+    assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06]
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2]
+    assert np.array_equal(out[2], shadow[2]) and np.array_equal(out[3:], own[3:])
+    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    assert np.abs(centres[2, 0] - jumped[1]) < 1.0 and np.abs(centres[3:, 0] - start[1]).max() < 1.0
+    assert tracker._parted_verdict
+
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 20)})
+    plain, _ = _track(monkeypatch, tmp_path, world, True, frames=20)
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, frames=20, report="verdict")
+    assert np.array_equal(own, plain)
+    assert len([d for d in tracker.diagnostics if d.evidence is not None]) == 15  # frames 2-16
+    assert tracker._parted_tested and not tracker._parted_verdict
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == list(range(2, 20))
+    assert np.array_equal(out[2:], shadow[2:])
+    anchored, *_ = _track_both(monkeypatch, tmp_path, world, frames=20, report="anchored")
+    assert np.array_equal(out, anchored)
+
+
 @pytest.mark.parametrize("report", ["shadow", "anchored", "corrected", "midpoint"])
 def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
     tmp_path: Path, report: str

@@ -377,9 +377,11 @@ ARBITRATION_TESTS = ("cusum", "sprt")
 UNDECIDED_VERDICTS = ("fused", "evidence")
 #: Rule 12's lag target: the tolerance alone, or the least squared error of the CANN's estimate too.
 LAG_TARGETS = ("tolerance", "mse")
-REPORTS = ("fused", "likelier", "shadow", "anchored", "corrected", "midpoint")
+REPORTS = ("fused", "likelier", "shadow", "anchored", "corrected", "midpoint", "verdict")
 # the reports that are ANN^SiamFC's box on every frame the two tracks are apart (rule 10's minimax forms)
 MINIMAX_REPORTS = ("shadow", "anchored", "corrected", "midpoint")
+# the reports whose box on an agreed frame is a centre from the two tracks with ANN^SiamFC's size
+AGREED_CENTRE_REPORTS = ("anchored", "corrected", "midpoint", "verdict")
 SCORE_REFERENCES = ("first", "agreed")
 
 
@@ -483,7 +485,9 @@ class AdaptiveParams:
             ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
             ANN^SiamFC's size) or ``"corrected"`` (as "shadow", and where they agree ANN^SiamFC's box moved by
             the frame's fusion correction) or ``"midpoint"`` (as "shadow", and where they agree the mean
-            of the two tracks' centres with ANN^SiamFC's size); the last five need ``shadow="always"``, and
+            of the two tracks' centres with ANN^SiamFC's size) or ``"verdict"`` (as "anchored", but the
+            fused track's own box on the parted frames after this parting's test reached Wald's lower
+            boundary, H_S rejected); all but "fused" and "likelier" need ``shadow="always"``, and
             without rule 8 (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36

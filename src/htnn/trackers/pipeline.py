@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from htnn.adaptive import (
+    AGREED_CENTRE_REPORTS,
     MINIMAX_REPORTS,
     SCORE_LLR,
     SCORE_LLR_AGREED,
@@ -183,6 +184,7 @@ class HybridTracker(Tracker):
         self._score_ref: float | None = None  # rule 8: the first frame's ANN peak score
         adaptive = self.config.adaptive
         self._parted_tested = False  # rule 8, "always": this parting of the two tracks has had its test
+        self._parted_verdict = False  # ... and it ended at Wald's lower boundary (H_S rejected; rule 10)
         self._parting_evidence: float | None = None  # rule 10: the last evidence of this parting's test
         # rule 8, score_reference="agreed": the fused track's scores on its last frames agreed with the shadow
         self._agreed: collections.deque[float] = collections.deque(
@@ -222,6 +224,7 @@ class HybridTracker(Tracker):
                 # a jump beyond the bump's reach puts the shadow on another object: a new parting
                 jump = np.subtract(s_loc, (self._shadow.n - 1) / 2.0)  # cells of the shadow's own grid
                 self._parted_tested = float(jump @ jump) <= self._bump_reach_sq()
+                self._parted_verdict = self._parted_verdict and self._parted_tested
 
         M = I_ext = U_np = S_C = S_H = motion_w = steps = v_ratio = None
         w_ann_sq = peak_width_sq(ann.S_A) if cfg.adaptive is not None else None
@@ -338,6 +341,7 @@ class HybridTracker(Tracker):
                         if self._arbiter is not None and self._arbiter.undecided_verdict() == "shadow":
                             switched = True  # the tracks met again with H_F rejected
                         self._arbiter, self._parted_tested = None, False
+                        self._parted_verdict = False
                         self._parting_evidence = None
                         self._agreed.append(float(ann.R[tuple(loc)]))
                     elif self._arbiter is None and not self._parted_tested:  # a CUSUM is never "fused"
@@ -349,6 +353,8 @@ class HybridTracker(Tracker):
                         if verdict == "shadow":
                             switched = True
                         if verdict == "fused":
+                            # a verdict, or the horizon run out without one (truncated: no verdict)
+                            self._parted_verdict = self._arbiter.evidence <= -self._arbiter.fused_threshold
                             self._arbiter, self._parted_tested = None, True
             elif self._shadow is None and alternative is not None and self._score_ref > 0:
                 d = np.subtract(alternative, loc).astype(float)
@@ -390,11 +396,19 @@ class HybridTracker(Tracker):
         report = cfg.adaptive.report if cfg.adaptive is not None else "fused"
         likelier = self._parting_evidence is not None and self._parting_evidence > 0.0
         reported_shadow = (
-            parted and not switched and (report in MINIMAX_REPORTS or (report == "likelier" and likelier))
+            parted
+            and not switched
+            and (
+                report in MINIMAX_REPORTS
+                or (report == "likelier" and likelier)
+                or (report == "verdict" and not self._parted_verdict)
+            )
         )
         if reported_shadow:
             box = self._shadow.box.copy()
-        elif report in ("anchored", "corrected", "midpoint") and not switched and self._shadow is not None:
+        elif parted and report == "verdict" and not switched:
+            pass  # H_S rejected: the fused track's own box (apart, ANN^SiamFC's size is another region's)
+        elif report in AGREED_CENTRE_REPORTS and not switched and self._shadow is not None:
             # the tracks agree: a centre from the two tracks with ANN^SiamFC's size (not fused, rule 9)
             box = box_from_centre(self._agreed_centre(report, correction), self._shadow.target_sz)
 
@@ -468,7 +482,7 @@ class HybridTracker(Tracker):
 
     def _agreed_centre(self, report: str, correction: np.ndarray | None) -> np.ndarray:
         """Rule 10: the centre reported on a frame where the fused track and ANN^SiamFC's agree."""
-        if report == "anchored":
+        if report in ("anchored", "verdict"):
             return self.branch.center
         if report == "corrected":
             # ANN^SiamFC's centre moved by this frame's fusion correction only, not by the drift of the fused
@@ -504,7 +518,7 @@ class HybridTracker(Tracker):
         """Rule 8 decided for the shadow track: it becomes the tracker; the CANN restarts on it."""
         if self.config.adaptive.shadow == "always":
             self.branch = self._shadow.fork()  # ANN^SiamFC's track goes on beside it
-            self._parted_tested = False
+            self._parted_tested = self._parted_verdict = False
             self._parting_evidence = None
         else:
             self.branch, self._shadow = self._shadow, None

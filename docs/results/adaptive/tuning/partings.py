@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from htnn.adaptive import AdaptiveParams
 from htnn.datasets.registry import load_dataset
 from htnn.evaluation.metrics import (
     PRECISION_THRESHOLD,
@@ -105,14 +106,30 @@ def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
     return analyse(name, arrays, seq.boxes, absent, skip_first)
 
 
+def verdicts(rec: dict[str, np.ndarray]) -> np.ndarray:
+    """Per frame: this parting's test has ended at Wald's lower boundary (H_S rejected), not at the horizon
+    (the pipeline's ``_parted_verdict``); from the recorded test state and evidence."""
+    params = AdaptiveParams()
+    lower = -(params.arbitration_fused_threshold or params.arbitration_threshold)
+    out = np.zeros(len(rec["decided"]), bool)
+    for i in range(1, len(out)):
+        if rec["decided"][i]:
+            # the frame the test ended holds its last evidence; later decided frames keep its outcome
+            out[i] = out[i - 1] if rec["decided"][i - 1] else bool(rec["evidence"][i] <= lower)
+    return out
+
+
 def reports(rec: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """The three reports of one recorded pass (N x 4 boxes, frame 0 the initial box)."""
+    """The reports of one recorded pass (N x 4 boxes, frame 0 the initial box)."""
     follow = (rec["parted"] & rec["decided"])[:, None]  # apart, and the test kept the fused track
-    return {
+    out = {
         "anchored": rec["reported"],
         "decided": np.where(follow, rec["fused"], rec["reported"]),
         "fused": rec["fused"],
     }
+    if "evidence" in rec:  # apart, and the test rejected H_S (``report="verdict"``)
+        out["verdict"] = np.where((rec["parted"] & verdicts(rec))[:, None], rec["fused"], rec["reported"])
+    return out
 
 
 def analyse(
