@@ -209,12 +209,12 @@ Rule 10: report the likelier track while the two are apart (``report``).
     reported is the fused centre with ANN^SiamFC's size, so against ANN^SiamFC the report differs by the
     fusion's position correction only, less than the bump's reach; unlike rule 9 the fused track keeps
     its own size. Valid with ``shadow="always"`` only (the on-demand shadow does not exist on every
-    parting). The default since the sixteenth session (declared rule: on both tuning splits no frame-rate
-    or camera group more than half a point below ANN^SiamFC, worst group -0.11 against the previous
+    parting). The default from the sixteenth to the twentieth session (declared rule: on both tuning splits no
+    frame-rate or camera group more than half a point below ANN^SiamFC, worst group -0.11 against the previous
     default's -0.41, +0.21 / +0.12 Pr / SR summed against ANN^SiamFC; worst single sequence -2.0 / -2.5
-    against the previous default's -24.5 / -30.0; against the previous default itself -0.74 / -0.62
-    summed, the long split's partings it won given up: ``docs/results/adaptive/README.md``);
-    ``report="fused"`` gives the previous default.
+    against the previous default's -24.5 / -30.0; against the previous default itself -0.74 / -0.62 summed,
+    the long split's partings it won given up: ``docs/results/adaptive/README.md``); ``report="fused"`` gave
+    the previous default.
     ``"corrected"`` (seventeenth session): where the tracks agree, "anchored"'s centre still differs from
     ANN^SiamFC's by more than the frame's fusion correction: each track crops around its own last estimate,
     so the two ANN peaks differ and the gap random-walks within the bump's reach (diagnosed on reported
@@ -237,6 +237,22 @@ Rule 10: report the likelier track while the two are apart (``report``).
     the two centres with ANN^SiamFC's size; apart, ANN^SiamFC's box as in "anchored". Measured on the two
     tuning splits under a declared rule: +0.19 / +0.08 Pr / SR summed against ANN^SiamFC, -0.01 / -0.04
     against the default (``docs/results/adaptive/README.md``, Tuning, "Eighteenth session"): off.
+    ``"verdict"`` (twentieth session, the default): the minimax argument holds while the test has no
+    verdict. Rule 8's test ends for the fused track in two ways: at Wald's lower boundary (the evidence of
+    H_S against H_F at or below -A: H_S rejected at error rate beta) or at the horizon without reaching
+    either boundary (a truncated test: the fused track goes on, but nothing was rejected, and the
+    evidence may even favour the shadow while H_0 was never rejected for it). After a rejection of H_S,
+    reporting ANN^SiamFC's box means reporting a track the test has just rejected; so on the parted frames
+    after the lower boundary the fused track's own box is reported (apart, ANN^SiamFC's size is another
+    region's), and everywhere else the box of "anchored" (a truncated test, or a live one: ANN^SiamFC's box;
+    agreed: the fused centre with ANN^SiamFC's size). A new parting, a hand-over, or a re-test after a
+    jump of ANN^SiamFC clears the verdict. Diagnosed with ``tuning/partings.py --records`` on the tuning
+    data: the nineteenth session's ``decided`` report (the fused box after either ending) lumped the two,
+    and its one large loss (Synth_Val_000088, -16.3) followed a truncated test whose evidence was +8.2 for
+    the shadow. Adopted under a declared rule (no tuning group more than half a point below ANN^SiamFC,
+    worst -0.11; against "anchored" +0.13 / +0.13 Pr / SR on the validation split and +0.80 / +0.76 on
+    the long one, no sequence lower; ``docs/results/adaptive/README.md``, Tuning, "Twentieth session").
+    ``--set report=anchored`` gives the previous default.
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
     Representation fusion (paper Eq. representation_fusion) rests on M marking the target: once rule 3 has
@@ -482,13 +498,13 @@ class AdaptiveParams:
             ``"fused"`` (its own) or ``"likelier"`` (ANN^SiamFC's wherever the evidence of H_S against H_F
             on this parting is above 0, the fused track's otherwise; the tracks themselves go on unchanged) or
             ``"shadow"`` (ANN^SiamFC's on every frame they are apart: the minimax report against it) or
-            ``"anchored"`` (the default: as "shadow", and where they agree the fused centre with
+            ``"anchored"`` (as "shadow", and where they agree the fused centre with
             ANN^SiamFC's size) or ``"corrected"`` (as "shadow", and where they agree ANN^SiamFC's box moved by
             the frame's fusion correction) or ``"midpoint"`` (as "shadow", and where they agree the mean
-            of the two tracks' centres with ANN^SiamFC's size) or ``"verdict"`` (as "anchored", but the
-            fused track's own box on the parted frames after this parting's test reached Wald's lower
-            boundary, H_S rejected); all but "fused" and "likelier" need ``shadow="always"``, and
-            without rule 8 (``arbitrate=False``) there is no shadow and the fused box is reported.
+            of the two tracks' centres with ANN^SiamFC's size) or ``"verdict"`` (the default: as "anchored",
+            but the fused track's own box on the parted frames after this parting's test reached Wald's lower
+            boundary, H_S rejected); all but "fused" and "likelier" need ``shadow="always"``, and without rule
+            8 (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
             Pr / SR against the default on the validation split, +0.23 / +0.21 on the long one.
@@ -552,7 +568,7 @@ class AdaptiveParams:
     score_reference: str = "first"
     reference_frames: int = 15
     share_size: bool = False
-    report: str = "anchored"
+    report: str = "verdict"
     retest_on_jump: bool = False
     motion_weight: bool = False
     adapt_steps: bool = True
