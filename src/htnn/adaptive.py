@@ -503,7 +503,7 @@ class AdaptiveParams:
             the frame's fusion correction) or ``"midpoint"`` (as "shadow", and where they agree the mean
             of the two tracks' centres with ANN^SiamFC's size) or ``"verdict"`` (the default: as "anchored",
             but the fused track's own box on the parted frames after this parting's test reached Wald's lower
-            boundary, H_S rejected); all but "fused" and "likelier" need ``shadow="always"``, and without rule
+            boundary, H_S rejected); all but "fused" need ``shadow="always"``, and without rule
             8 (``arbitrate=False``) there is no shadow and the fused box is reported.
         motion_weight: rule 11: scale the motion terms of the drive (nu_M, nu_AM) per frame by the share
             above chance of the motion cue's mass on the target's trace (module docstring). Off: -0.31 / -0.36
