@@ -585,6 +585,27 @@ def test_rule_10_verdict_follows_the_fused_track_only_after_h_s_was_rejected(mon
     assert np.array_equal(out, anchored)
 
 
+def test_rule_10_verdict_is_cleared_when_ann_siamfc_jumps_to_another_object(monkeypatch, tmp_path) -> None:
+    """With ``retest_on_jump``: the look-alike (10.6) is rejected on frame 3 as above, and the fused track's
+    box reported from there; on frame 6 the look-alike is gone and ANN^SiamFC jumps 15 px on to a third
+    object (10.7), still apart from the fused track: a new parting, so the verdict no longer holds and
+    ANN^SiamFC's box is reported on frame 6; the new test rejects it on frame 7 (evidence -1.53, -3.06
+    again), and the fused track's box is reported from frame 7."""
+    start, jumped, third = (59.5, 79.5), (59.5, 94.5), (59.5, 109.5)
+    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
+    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 6)})
+    world.update({t: [(third, 10.7), (start, 9.5)] for t in range(6, 12)})
+    params = {"report": "verdict", "retest_on_jump": True}
+    out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, **params)
+    assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 6]
+    assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06] * 2
+    centres, shadow_centres = (b[:, :2] + (b[:, 2:] - 1) / 2 - 1 for b in (out, shadow))
+    assert np.abs(shadow_centres[6:, 0] - third[1]).max() < 1.0  # ANN^SiamFC on the third object
+    assert np.array_equal(out[6], shadow[6])
+    assert np.array_equal(out[3:6], own[3:6]) and np.array_equal(out[7:], own[7:])
+    assert np.abs(centres[7:, 0] - start[1]).max() < 1.0
+
+
 @pytest.mark.parametrize("report", ["shadow", "anchored", "corrected", "midpoint"])
 def test_rule_10_minimax_report_is_ann_siamfc_apart_and_the_fused_box_within_the_bumps_reach(
     tmp_path: Path, report: str
