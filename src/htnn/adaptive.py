@@ -251,7 +251,8 @@ Rule 10: report the likelier track while the two are apart (``report``).
     and its one large loss (Synth_Val_000088, -16.3) followed a truncated test whose evidence was +8.2 for
     the shadow. Adopted under a declared rule (no tuning group more than half a point below ANN^SiamFC,
     worst -0.11; against "anchored" +0.13 / +0.13 Pr / SR on the validation split and +0.80 / +0.76 on
-    the long one, none of the 50 recorded sequences lower; ``docs/results/adaptive/README.md``, Tuning, "Twentieth session").
+    the long one, none of the 50 recorded sequences lower; ``docs/results/adaptive/README.md``, Tuning,
+    "Twentieth session").
     ``--set report=anchored`` gives the previous default.
 
 Rule 11: the motion cue's weight in the drive, by how much of M lies on the target (``motion_weight``).
