@@ -130,6 +130,20 @@ def test_fork_copies_the_state_and_shares_the_template() -> None:
 
 SIGMA_CELLS = 6.0
 FIRST_BOX = np.array([69.0, 49.0, 24.0, 24.0])  # centre (row 60.5 - 1, col 80.5 - 1) in 0-based pixels
+START, JUMPED = (59.5, 79.5), (59.5, 94.5)  # (y, x): the first box's centre, and 15 px (25 cells) right of it
+
+
+def _parted_world(at_jumped: float, at_start: float, until: int = 12) -> dict:
+    """Frames 0-1: the target alone at START, score 10 (the reference); frames 2 to ``until`` - 1: an
+    object at JUMPED, beyond the bump's reach, and one at START, with these scores."""
+    world = {0: [(START, 10.0)], 1: [(START, 10.0)]}
+    world.update({t: [(JUMPED, at_jumped), (START, at_start)] for t in range(2, until)})
+    return world
+
+
+def _centres(boxes: np.ndarray) -> np.ndarray:
+    """0-based (x, y) centres of 1-based x, y, w, h boxes."""
+    return boxes[:, :2] + (boxes[:, 2:] - 1) / 2 - 1
 
 
 def _world_respond(objects_by_frame: dict[int, list[tuple[tuple[float, float], float]]]):
@@ -212,16 +226,15 @@ def test_the_shadow_track_takes_over_when_the_target_jumped_beyond_the_cann(
     adds g(0.95) - g(0.88) = 2.19 - 1.46 = 0.73 to the evidence, which passes log 19 on the fifth. With
     ``shadow="always"`` the shadow is ANN^SiamFC itself, which followed the jump at frame 2, so the test
     starts there; ``"on_demand"`` starts the shadow at frame 2 and tests it from frame 3."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    start, jumped = START, JUMPED
+    world = _parted_world(9.5, 8.8)
     out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=False)
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1  # back to 0-based (x, y) centres
+    centres = _centres(out)
     assert np.abs(centres[1:, 0] - start[1]).max() < 1.0  # held on the look-alike throughout
     assert tracker.diagnostics[1].pos_ann[1] > 42 + 20  # while the ANN itself chose the jumped target
 
     out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, shadow=shadow)
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    centres = _centres(out)
     last = first_step + 4
     assert [d.frame for d in tracker.diagnostics if d.switched] == [last]  # five steps
     evidence = [d.evidence for d in tracker.diagnostics if d.evidence is not None]
@@ -263,7 +276,7 @@ def test_the_cusum_catches_a_track_that_refinds_the_target_after_the_horizon(mon
     Wald's test runs out at its horizon on frame 16 and the parting is never tested again: the fused
     track stays on the look-alike to the end. The CUSUM keeps testing: its evidence, 0.73 after frame 2,
     gains 0.73 a frame from frame 17 and passes log 19 on frame 19 + 1 = 20 (presence: 2.19 a frame)."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    start, jumped = START, JUMPED
     world = {0: [(start, 10.0)], 1: [(start, 10.0)], 2: [(jumped, 9.5), (start, 8.8)]}
     world.update({t: [(jumped, 6.5), (start, 6.5)] for t in range(3, 17)})
     world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(17, 26)})
@@ -271,7 +284,7 @@ def test_the_cusum_catches_a_track_that_refinds_the_target_after_the_horizon(mon
     expected = 16 + int(np.ceil(A / step - 1))  # 1 step before the dim frames, the rest after them
     for test, switched in (("sprt", []), ("cusum", [expected])):
         out, tracker = _track(monkeypatch, tmp_path, world, arbitrate=True, frames=26, arbitration_test=test)
-        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        centres = _centres(out)
         assert [d.frame for d in tracker.diagnostics if d.switched] == switched, test
         end = switched[0] if switched else 26
         assert np.abs(centres[1:end, 0] - start[1]).max() < 1.0
@@ -305,7 +318,7 @@ def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(
     (frames 1-11: 10 and ten 5s, median 5) they are at 0.95 and 0.88, as in the jump test above: the
     evidence grows by g(0.95) - g(0.88) a frame and the presence by g(0.95), and the tracker is handed
     over on the frame both pass log 19 (``"on_demand"`` starts the shadow at frame 12, tests it from 13)."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
+    start, jumped = START, JUMPED
     world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
     world.update({t: [(start, 5.0)] for t in range(2, 12)})
     world.update({t: [(jumped, 4.75), (start, 4.4)] for t in range(12, 24)})
@@ -317,7 +330,7 @@ def test_an_agreed_reference_hands_over_a_target_whose_score_has_decayed(
         out, tracker = _track(
             monkeypatch, tmp_path, world, arbitrate=True, shadow=shadow, frames=24, score_reference=reference
         )
-        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        centres = _centres(out)
         assert [d.frame for d in tracker.diagnostics if d.switched] == switched, reference
         assert tracker.diagnostics[11].pos_ann[1] > 42 + 20  # ANN^SiamFC took the jump at frame 12
         end = switched[0] if switched else 24
@@ -417,11 +430,10 @@ def test_the_horizon_hands_a_dim_but_likelier_shadow_over_only_when_told_to(
     (memory only) does not: the evidence gains g(0.305) - g(0.28) = 1.21 a frame, the presence nothing
     (g(0.305) < 0). The test lives frames 2-16 (horizon 15): by default the fused track goes on; with
     ``arbitration_undecided="evidence"`` the tracker is handed over on frame 16 and follows the target."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 20)})
+    start, jumped = START, JUMPED
+    world = _parted_world(3.05, 2.8, until=20)
     out, tracker = _track(monkeypatch, tmp_path, world, True, frames=20, arbitration_undecided=undecided)
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    centres = _centres(out)
     assert [d.frame for d in tracker.diagnostics if d.switched] == switched
     evidence = [d.evidence for d in tracker.diagnostics if d.evidence is not None]
     step = score_log_likelihood_ratio(0.305) - score_log_likelihood_ratio(0.28)
@@ -442,9 +454,8 @@ def test_tracks_that_meet_again_after_h_f_was_rejected_hand_over_only_when_told_
     and the two tracks meet. The evidence is past log 19 by then (4 or 3 frames: 4.84 or 3.63), so with
     ``arbitration_undecided="evidence"`` the meeting ends the test with a hand-over on frame 6; by default
     it ends it for the fused track."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 6)})
+    start = START
+    world = _parted_world(3.05, 2.8, until=6)
     world.update({t: [(start, 3.05)] for t in range(6, 12)})
     for undecided, switched in (("fused", []), ("evidence", [6])):
         out, tracker = _track(
@@ -452,7 +463,7 @@ def test_tracks_that_meet_again_after_h_f_was_rejected_hand_over_only_when_told_
         )
         assert [d.frame for d in tracker.diagnostics if d.switched] == switched, undecided
         assert max(d.evidence for d in tracker.diagnostics if d.evidence is not None) > np.log(19.0)
-        centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+        centres = _centres(out)
         assert np.abs(centres[6:, 0] - start[1]).max() < 1.0  # both tracks are back on the target
 
 
@@ -463,14 +474,13 @@ def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch,
     (b) The look-alike out-scores the target (10.6 against 9.5) 15 px away: ANN^SiamFC takes it, the
     fused track stays; g(1.06) - g(0.95) = -1.53 a frame favours the fused track, so its box is reported,
     box for box the default's, and the test decides for it on frame 3."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    start, jumped = START, JUMPED
+    world = _parted_world(9.5, 8.8)
     plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="likelier")
     assert np.array_equal(own, plain)  # the tracks are untouched: only the report changes
     assert np.array_equal(out[2:6], shadow[2:6])
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    centres = _centres(out)
     assert [d.frame for d in tracker.diagnostics if d.switched] == [6]
     assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 3, 4, 5]
     assert np.abs(centres[:2, 0] - start[1]).max() < 1.0
@@ -478,8 +488,7 @@ def test_rule_10_reports_the_likelier_track_while_the_two_are_apart(monkeypatch,
     assert np.array_equal(out[6:], plain[6:]) and np.array_equal(out[:2], plain[:2])
     assert np.abs(plain[2:6, 0] + (plain[2:6, 2] - 1) / 2 - 1 - start[1]).max() < 1.0  # default: behind
 
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    world = _parted_world(10.6, 9.5)
     plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
     out, own, _, tracker = _track_both(monkeypatch, tmp_path, world, report="likelier")
     assert tracker.diagnostics[1].pos_ann[1] > 42 + 20  # ANN^SiamFC took the look-alike
@@ -499,9 +508,8 @@ def test_rule_10_minimax_reports_ann_siamfc_on_every_frame_the_tracks_are_apart(
     the test decides for it on frame 3; the minimax report is still ANN^SiamFC's box on every frame they
     are apart (frames 2-11), on the look-alike: the fused track's win is what this form gives up. In both
     the fused track itself is the default's box for box."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    start, jumped = START, JUMPED
+    world = _parted_world(9.5, 8.8)
     plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="shadow")
     assert np.array_equal(own, plain)
@@ -510,8 +518,7 @@ def test_rule_10_minimax_reports_ann_siamfc_on_every_frame_the_tracks_are_apart(
     assert np.array_equal(out[2:6], shadow[2:6])
     assert np.array_equal(out[6:], plain[6:]) and np.array_equal(out[:2], plain[:2])
 
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    world = _parted_world(10.6, 9.5)
     plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="shadow")
     assert np.array_equal(own, plain)
@@ -519,7 +526,7 @@ def test_rule_10_minimax_reports_ann_siamfc_on_every_frame_the_tracks_are_apart(
     assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06]
     assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == list(range(2, 12))
     assert np.array_equal(out[2:], shadow[2:]) and np.array_equal(out[:2], plain[:2])
-    centres, own_centres = (b[:, :2] + (b[:, 2:] - 1) / 2 - 1 for b in (out, plain))
+    centres, own_centres = _centres(out), _centres(plain)
     assert np.abs(centres[2:, 0] - jumped[1]).max() < 1.0  # reported: the look-alike
     assert np.abs(own_centres[2:, 0] - start[1]).max() < 1.0  # the fused track: the target
 
@@ -529,9 +536,7 @@ def test_rule_10_anchored_reports_ann_siamfc_size_where_the_tracks_agree(monkeyp
     after the first frame (the sizes of two tracks drift apart, rule 9): on frame 1 the tracks agree and
     the box reported is the fused centre with ANN^SiamFC's size, while the fused track keeps its own;
     frames 2-5 apart: ANN^SiamFC's box; the hand-over on frame 6, and after it one track again."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 9.5), (start, 8.8)] for t in range(2, 12)})
+    world = _parted_world(9.5, 8.8)
     tracker = _world_tracker(monkeypatch, tmp_path, world, arbitrate=True, report="anchored")
     images = _static_frames(12)
     tracker.init(images[0], FIRST_BOX)
@@ -559,21 +564,19 @@ def test_rule_10_verdict_follows_the_fused_track_only_after_h_s_was_rejected(mon
     (evidence +1.21 a frame for the shadow, its presence never shown): the test runs out its horizon on
     frame 16 and ends for the fused track without a verdict, so ANN^SiamFC's box is reported on every
     parted frame, 2-19, before and after the horizon. The tracks themselves are the default's in both."""
-    start, jumped = (59.5, 79.5), (59.5, 94.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 12)})
+    start, jumped = START, JUMPED
+    world = _parted_world(10.6, 9.5)
     plain, _ = _track(monkeypatch, tmp_path, world, arbitrate=True)
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, report="verdict")
     assert np.array_equal(own, plain)
     assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06]
     assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2]
     assert np.array_equal(out[2], shadow[2]) and np.array_equal(out[3:], own[3:])
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    centres = _centres(out)
     assert np.abs(centres[2, 0] - jumped[1]) < 1.0 and np.abs(centres[3:, 0] - start[1]).max() < 1.0
     assert tracker._parted_verdict
 
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 3.05), (start, 2.8)] for t in range(2, 20)})
+    world = _parted_world(3.05, 2.8, until=20)
     plain, _ = _track(monkeypatch, tmp_path, world, True, frames=20)
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, frames=20, report="verdict")
     assert np.array_equal(own, plain)
@@ -591,15 +594,14 @@ def test_rule_10_verdict_is_cleared_when_ann_siamfc_jumps_to_another_object(monk
     object (10.7), still apart from the fused track: a new parting, so the verdict no longer holds and
     ANN^SiamFC's box is reported on frame 6; the new test rejects it on frame 7 (evidence -1.53, -3.06
     again), and the fused track's box is reported from frame 7."""
-    start, jumped, third = (59.5, 79.5), (59.5, 94.5), (59.5, 109.5)
-    world = {0: [(start, 10.0)], 1: [(start, 10.0)]}
-    world.update({t: [(jumped, 10.6), (start, 9.5)] for t in range(2, 6)})
+    start, third = START, (59.5, 109.5)
+    world = _parted_world(10.6, 9.5, until=6)
     world.update({t: [(third, 10.7), (start, 9.5)] for t in range(6, 12)})
     params = {"report": "verdict", "retest_on_jump": True}
     out, own, shadow, tracker = _track_both(monkeypatch, tmp_path, world, **params)
     assert [d.frame for d in tracker.diagnostics if d.reported_shadow] == [2, 6]
     assert [round(d.evidence, 2) for d in tracker.diagnostics if d.evidence is not None] == [-1.53, -3.06] * 2
-    centres, shadow_centres = (b[:, :2] + (b[:, 2:] - 1) / 2 - 1 for b in (out, shadow))
+    centres, shadow_centres = _centres(out), _centres(shadow)
     assert np.abs(shadow_centres[6:, 0] - third[1]).max() < 1.0  # ANN^SiamFC on the third object
     assert np.array_equal(out[6], shadow[6])
     assert np.array_equal(out[3:6], own[3:6]) and np.array_equal(out[7:], own[7:])
@@ -672,7 +674,7 @@ def test_a_jump_of_ann_siamfc_after_a_decided_test_is_tested_again_only_when_tol
     out, tracker = _track(monkeypatch, tmp_path, world, True, retest_on_jump=retest)
     assert [d.frame for d in tracker.diagnostics if d.switched] == switched
     assert [round(d.evidence, 2) for d in tracker.diagnostics[1:3]] == [-1.53, -3.06]
-    centres = out[:, :2] + (out[:, 2:] - 1) / 2 - 1
+    centres = _centres(out)
     assert np.abs(centres[1:9, 0] - start[1]).max() < 1.0
     if switched:
         step = SCORE_LLR[9] - SCORE_LLR[8]
