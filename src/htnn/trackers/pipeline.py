@@ -406,10 +406,9 @@ class HybridTracker(Tracker):
         )
         if reported_shadow:
             box = self._shadow.box.copy()
-        elif parted and report == "verdict" and not switched:
-            pass  # H_S rejected: the fused track's own box (apart, ANN^SiamFC's size is another region's)
-        elif report in AGREED_CENTRE_REPORTS and not switched and self._shadow is not None:
-            # the tracks agree: a centre from the two tracks with ANN^SiamFC's size (not fused, rule 9)
+        elif report in AGREED_CENTRE_REPORTS and not (parted or switched) and self._shadow is not None:
+            # the tracks agree: a centre from the two tracks with ANN^SiamFC's size (not fused, rule 9); apart
+            # and not reported as ANN^SiamFC's ("verdict", H_S rejected), the fused track's own box
             box = box_from_centre(self._agreed_centre(report, correction), self._shadow.target_sz)
 
         if self.record:
