@@ -1,6 +1,7 @@
 """Where the default's two tracks part, which one holds the target, by the state of rule 8's test.
 
-The default (``htnn_adaptive``, ``report=anchored``) runs ANN^SiamFC beside the fused track; on a frame
+The anchored form (``htnn_adaptive``, ``report=anchored``; the default from the sixteenth to the twentieth
+session, pinned here) runs ANN^SiamFC beside the fused track; on a frame
 where the two are farther apart than the bump's reach the box reported is ANN^SiamFC's, whatever rule 8's
 test between them says. Rule 10 changes only the box reported, never the tracks, so one pass per sequence
 gives, frame by frame, both tracks' boxes and the test's state: still undecided, or decided for the fused
@@ -9,7 +10,7 @@ script counts, on the parted frames with ground truth, the frames where each tra
 target (Pr's hit) and overlaps it by more than 0.5 (SR's), by state and by frames since the parting began;
 and, exactly, the Pr and SR of three reports of the same tracks:
 
-- ``anchored``: the default, the box the tracker returned (ANN^SiamFC's apart; where the tracks agree the
+- ``anchored``: the box the tracker returned (ANN^SiamFC's apart; where the tracks agree the
   fused centre with ANN^SiamFC's size), checked against ``--check CSV`` (an ``htnn eval`` per_sequence.csv);
 - ``decided``: as anchored, but the fused box on the parted frames after the test decided for the fused
   track (the report follows the test's verdict; while it is undecided, the minimax choice);
@@ -69,29 +70,30 @@ def _sequence(args: argparse.Namespace, name: str):
 
 
 def track(job: tuple[argparse.Namespace, str, bool]) -> dict:
-    """One pass of the default over sequence ``name``, analysed (:func:`analyse`)."""
+    """One pass of the anchored form over sequence ``name``, analysed (:func:`analyse`)."""
     args, name, skip_first = job
     seq = _sequence(args, name)
-    tracker = build_tracker("htnn_adaptive", weights=args.weights)
+    # the anchored form, pinned: the reports below are defined from its box (the default before "verdict")
+    tracker = build_tracker("htnn_adaptive", weights=args.weights, report="anchored")
     tracker.record = True
     first = seq.frame(0)
     init = validate_box(seq.init_box, first.shape, where="initial box")
     tracker.init(first, init)
-    rec: dict[str, list] = {"reported": [init], "fused": [init], "shadow": [init], "parted": [False]}
-    rec["decided"] = [False]
     nan = float("nan")
-    for key in ("switched", "evidence", "score_shadow", "score_fused", "score_reference", "reach_px"):
-        rec[key] = [False if key == "switched" else nan]
+    rec: dict[str, list] = {key: [init] for key in ("reported", "fused", "shadow")}  # frame 0
+    rec.update({key: [False] for key in ("parted", "decided", "switched")})
+    scores = ("evidence", "score_shadow", "score_fused", "score_reference")
+    rec.update({key: [nan] for key in (*scores, "reach_px")})
     reach_cells = float(np.sqrt(tracker._bump_reach_sq()))
     for i in range(1, len(seq)):
-        rec["reported"].append(np.asarray(tracker.update(seq.frame(i))))  # the default's box
+        rec["reported"].append(np.asarray(tracker.update(seq.frame(i))))  # the anchored box
         rec["fused"].append(tracker.branch.box)
         rec["shadow"].append(tracker._shadow.box)
         d = tracker.diagnostics[-1]
         rec["parted"].append(bool(d.reported_shadow))
         rec["decided"].append(bool(tracker._parted_tested))  # this parting's test ended for the fused track
         rec["switched"].append(bool(d.switched))
-        for key in ("evidence", "score_shadow", "score_fused", "score_reference"):
+        for key in scores:
             v = getattr(d, key)
             rec[key].append(nan if v is None else float(v))
         b = tracker._shadow  # the bump's reach in image pixels at ANN^SiamFC's next search scale
@@ -178,9 +180,9 @@ def main() -> None:
         type=Path,
         help="also write RECORDS/<sequence>.npz: both tracks' boxes, rule 8's state and scores per frame",
     )
-    ap.add_argument("--check", type=Path, help="per_sequence.csv of the default: its Pr / SR must match")
+    ap.add_argument("--check", type=Path, help="per_sequence.csv of the anchored form: Pr / SR must match")
     ap.add_argument(
-        "--check-tracker", default="htnn_adaptive_anchored", help="the default's label in --check"
+        "--check-tracker", default="htnn_adaptive_anchored", help="the anchored form's label in --check"
     )
     args = ap.parse_args()
     ds = load_dataset(args.dataset, args.root, **_options(args.dataset_opt))

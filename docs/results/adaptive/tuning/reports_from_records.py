@@ -75,7 +75,7 @@ def main() -> None:
         f"{len(recorded)} recorded sequences; the default reproduced on {len(recorded) - len(mismatched)}"
         + (f"; differs on {mismatched}" if mismatched else "")
     )
-    out = [r for r in rows]
+    out = list(rows)
     for label, recs in new.items():
         changed = 0
         for name, stored in default.items():
