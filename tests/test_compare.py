@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 
 from htnn.cli import main
-from htnn.evaluation.compare import compare, load_groups, load_per_sequence, paired_difference
+from htnn.evaluation.compare import (
+    compare,
+    load_groups,
+    load_per_sequence,
+    paired_difference,
+    sequences_to_resolve,
+)
 
 from conftest import DATA, needs_data
 
@@ -25,6 +31,31 @@ def test_paired_interval_matches_normal_theory_for_a_large_sample() -> None:
     assert r.high == pytest.approx(d.mean() + half, abs=0.2 * half)
     # pairing: the shared spread (std 0.17) does not widen the interval
     assert r.high - r.low < 3 * half
+
+
+def test_sequences_to_resolve_against_a_brute_force_search_and_the_bootstrap() -> None:
+    """The fewest n with z sd / sqrt(n) <= delta (z from the standard library's normal, not scipy's), and at
+    that n a simulated benchmark's bootstrap interval is +-delta wide."""
+    from statistics import NormalDist
+
+    for sd, delta, conf in [(2.21, 0.08, 0.9), (2.21, 0.5, 0.9), (0.05, 0.01, 0.95), (1.0, 3.0, 0.9)]:
+        z = NormalDist().inv_cdf(0.5 + conf / 2)
+        brute = next(n for n in range(1, 10**6) if z * sd / np.sqrt(n) <= delta * (1 + 1e-12))
+        assert sequences_to_resolve(sd, delta, conf) == brute
+    assert sequences_to_resolve(0.0, 0.1) == 1
+    # sd 0.03 and a 0.005 half-width: n = ceil((1.645 * 6)^2) = 98 sequences
+    n = sequences_to_resolve(0.03, 0.005, 0.9)
+    assert n == 98
+    rng = np.random.default_rng(3)
+    d = rng.normal(0.0, 0.03, n)
+    d = (d - d.mean()) / d.std(ddof=1) * 0.03  # exactly the spread asked about
+    r = paired_difference(0.5 + d, np.full(n, 0.5), confidence=0.9, resamples=4000)
+    assert (r.high - r.low) / 2 == pytest.approx(0.005, rel=0.1)
+    assert r.sd == pytest.approx(0.03) and r.standard_error == pytest.approx(0.03 / np.sqrt(n))
+    assert r.sequences_to_resolve(0.005) == n
+    for bad in [(-1.0, 0.1, 0.9), (1.0, 0.0, 0.9), (1.0, 0.1, 1.0), (np.nan, 0.1, 0.9)]:
+        with pytest.raises(ValueError):
+            sequences_to_resolve(*bad)
 
 
 def test_degenerate_and_bad_inputs() -> None:
@@ -78,6 +109,13 @@ def test_groups_and_cli(tmp_path, capsys) -> None:
     assert "| camera_motion=1 | 1 |" in text and "+10.0 [+10.0, +10.0]" in text
     data = json.loads(out_json.read_text())
     assert data["groups"][0]["group"] == "all" and data["groups"][0]["precision"]["n"] == 3
+    # Pr differences (0.1, 0, 0): sd 0.0577 = sqrt(3) x the mean 0.0333; a +-1-point interval at 90 % needs
+    # ceil((1.645 * 5.77)^2) = 91 sequences, one +-mean wide ceil((1.645 * sqrt(3))^2) = 9
+    assert data["groups"][0]["precision"]["sd"] == pytest.approx(np.std([0.1, 0, 0], ddof=1))
+    pair = ["compare", str(tmp_path / "a"), str(tmp_path / "b"), "--tracker", "new", "--baseline", "siamfc"]
+    assert main([*pair, "--resolution", "1"]) == 0
+    assert "| all | Pr | 3 | 5.8 | 3.3 | 91 | 9 |" in capsys.readouterr().out
+    assert main([*pair, "--resolution", "0"]) == 2
     assert main(["compare", str(tmp_path / "missing"), "--tracker", "new", "--baseline", "siamfc"]) == 2
 
 

@@ -10,7 +10,14 @@ from pathlib import Path
 
 
 def _run(args: argparse.Namespace) -> int:
-    from htnn.evaluation.compare import METRICS, compare, format_table, load_groups, load_per_sequence
+    from htnn.evaluation.compare import (
+        METRICS,
+        compare,
+        format_resolution,
+        format_table,
+        load_groups,
+        load_per_sequence,
+    )
     from htnn.evaluation.runner import parse_assignments
 
     results = load_per_sequence(args.runs, average=args.average)
@@ -31,16 +38,21 @@ def _run(args: argparse.Namespace) -> int:
     groups = load_groups(args.attributes, columns, tags)
     rows = compare(results, args.tracker, args.baseline, groups, args.confidence, args.resamples, args.seed)
     print(format_table(rows, args.tracker, args.baseline, args.decimals, args.tolerance))
+    if args.resolution is not None:
+        if not args.resolution > 0:
+            raise ValueError(f"--resolution must be > 0 points, got {args.resolution}")
+        print()
+        print(format_resolution(rows, args.resolution, args.decimals))
     if args.csv:
         with open(args.csv, "w", newline="") as fh:
             w = csv.writer(fh)
             head = ["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"]
-            w.writerow([*head, "lower", "higher"])
+            w.writerow([*head, "lower", "higher", "sd"])
             for r in rows:
                 for m in METRICS:
                     d = r.get(m)
                     if d is not None:
-                        values = [d.n, d.baseline, d.tracker, d.mean, d.low, d.high, d.lower, d.higher]
+                        values = [d.n, d.baseline, d.tracker, d.mean, d.low, d.high, d.lower, d.higher, d.sd]
                         w.writerow([r["group"], m, *values])
     if args.json:
         data = {
@@ -132,6 +144,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         metavar="POINTS",
         help="mark the groups whose mean Pr or SR difference is below -POINTS and list them (e.g. 0.5)",
+    )
+    p.add_argument(
+        "--resolution",
+        type=float,
+        default=None,
+        metavar="POINTS",
+        help="also print, per group, the per-sequence differences' spread, the mean's standard error and "
+        "how many sequences of that spread an interval of --confidence needs to be +-POINTS wide",
     )
     p.add_argument("--csv", default=None, help="write the rows as CSV")
     p.add_argument("--json", default=None, help="write the rows as JSON")

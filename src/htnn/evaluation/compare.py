@@ -3,7 +3,9 @@
 A mean over sequences moves by points when one sequence swings (SPEC section 10), so a difference between
 two trackers is reported with its uncertainty: the per-sequence differences d_s = m_s(tracker) -
 m_s(baseline) (same sequences, same frames) are resampled over sequences (scipy's bootstrap, percentile
-interval; pairing removes the between-sequence variance that both trackers share). Groups are the
+interval; pairing removes the between-sequence variance that both trackers share), and with how many
+sequences of the same spread an interval of that level would be +-D wide (:func:`sequences_to_resolve`: what
+a difference of D needs before a benchmark can tell it from 0). Groups are the
 attribute values of a CSV with a ``name`` column (the generated benchmark's ``attributes.csv``: ``fps``,
 ``camera_motion``, ...) and/or the benchmark's own tags (OTB's ``OCC``, GOT-10k's ``motion_class=...``).
 """
@@ -21,10 +23,12 @@ __all__ = [
     "METRICS",
     "PairedDifference",
     "paired_difference",
+    "sequences_to_resolve",
     "load_per_sequence",
     "load_groups",
     "compare",
     "format_table",
+    "format_resolution",
 ]
 
 #: Metrics compared (columns of the runner's ``per_sequence.csv``).
@@ -34,7 +38,8 @@ METRICS = ("precision", "success_rate")
 @dataclass(frozen=True)
 class PairedDifference:
     """Mean of tracker - baseline over ``n`` sequences, with a ``confidence`` bootstrap interval;
-    ``lower`` / ``higher``: how many of the sequences the tracker is below / above the baseline on."""
+    ``lower`` / ``higher``: how many of the sequences the tracker is below / above the baseline on;
+    ``sd``: the standard deviation of the per-sequence differences (ddof 1; 0 for one sequence)."""
 
     n: int
     baseline: float
@@ -45,6 +50,17 @@ class PairedDifference:
     confidence: float
     lower: int = 0
     higher: int = 0
+    sd: float = 0.0
+
+    @property
+    def standard_error(self) -> float:
+        """Standard error of the mean difference, sd / sqrt(n)."""
+        return self.sd / float(np.sqrt(self.n))
+
+    def sequences_to_resolve(self, delta: float) -> int:
+        """Sequences of this spread for the interval at this confidence to be +-``delta`` wide
+        (:func:`sequences_to_resolve`; ``delta`` in the metric's units, 0.005 for half a point)."""
+        return sequences_to_resolve(self.sd, delta, self.confidence)
 
     def below(self, tolerance_points: float) -> bool:
         """The mean difference falls below the baseline by more than ``tolerance_points`` (x 100)."""
@@ -89,7 +105,26 @@ def paired_difference(
         low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
     lower, higher = int((d < 0).sum()), int((d > 0).sum())
     means = float(b.mean()), float(a.mean())
-    return PairedDifference(d.size, *means, mean, low, high, confidence, lower, higher)
+    sd = float(d.std(ddof=1)) if d.size > 1 else 0.0
+    return PairedDifference(d.size, *means, mean, low, high, confidence, lower, higher, sd)
+
+
+def sequences_to_resolve(sd: float, delta: float, confidence: float = 0.9) -> int:
+    """The fewest sequences n at which the normal-theory interval of a mean difference, mean +- z sd /
+    sqrt(n) with z the two-sided ``confidence`` quantile, is at most +-``delta`` wide: ceil((z sd /
+    delta)^2), at least 1. A difference of ``delta`` is told from 0 at that level from about that many
+    sequences of per-sequence spread ``sd`` on (half the time: the mean itself scatters by sd / sqrt(n))."""
+    if not (np.isfinite(sd) and sd >= 0.0):
+        raise ValueError(f"sd must be finite and >= 0, got {sd}")
+    if not (np.isfinite(delta) and delta > 0.0):
+        raise ValueError(f"delta must be > 0, got {delta}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    from scipy.stats import norm
+
+    z = float(norm.ppf(0.5 + confidence / 2.0))
+    # round away float noise before the ceiling (an exact square must not round up)
+    return max(1, int(np.ceil(round((z * sd / delta) ** 2, 9))))
 
 
 def load_per_sequence(
@@ -235,6 +270,29 @@ def format_table(
         lines.append("")
         listed = ", ".join(failing) if failing else "none"
         lines.append(f"below {baseline} by more than {tolerance:g} points: {listed}")
+    return "\n".join(lines)
+
+
+def format_resolution(rows: list[dict[str, object]], delta_points: float, decimals: int = 1) -> str:
+    """Markdown: per group and metric, the spread of the per-sequence differences, the mean's standard
+    error and the sequences an interval of the table's level needs to be +-``delta_points`` wide (the
+    observed mean difference as well, where it is not 0), all in points."""
+    f = f".{decimals}f"
+    lines = [
+        f"| group | metric | n | SD of the differences | SE of the mean | sequences for +-{delta_points:g} | "
+        "sequences for +-|mean difference| |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        for label, m in (("Pr", "precision"), ("SR", "success_rate")):
+            d = r.get(m)
+            if not isinstance(d, PairedDifference):
+                continue
+            at_mean = str(d.sequences_to_resolve(abs(d.mean))) if d.mean != 0.0 else "-"
+            lines.append(
+                f"| {r['group']} | {label} | {d.n} | {100 * d.sd:{f}} | {100 * d.standard_error:{f}} | "
+                f"{d.sequences_to_resolve(delta_points / 100.0)} | {at_mean} |"
+            )
     return "\n".join(lines)
 
 
