@@ -53,7 +53,7 @@ def test_sequences_to_resolve_against_a_brute_force_search_and_the_bootstrap() -
     assert (r.high - r.low) / 2 == pytest.approx(0.005, rel=0.1)
     assert r.sd == pytest.approx(0.03) and r.standard_error == pytest.approx(0.03 / np.sqrt(n))
     assert r.sequences_to_resolve(0.005) == n
-    for bad in [(-1.0, 0.1, 0.9), (1.0, 0.0, 0.9), (1.0, 0.1, 1.0), (np.nan, 0.1, 0.9)]:
+    for bad in [(-1.0, 0.1, 0.9), (1.0, 0.0, 0.9), (1.0, 0.1, 1.0), (np.nan, 0.1, 0.9), (1.0, 1e-300, 0.9)]:
         with pytest.raises(ValueError):
             sequences_to_resolve(*bad)
 

@@ -123,8 +123,11 @@ def sequences_to_resolve(sd: float, delta: float, confidence: float = 0.9) -> in
     from scipy.stats import norm
 
     z = float(norm.ppf(0.5 + confidence / 2.0))
+    n = (z * sd / delta) ** 2
+    if not np.isfinite(n):
+        raise ValueError(f"delta {delta} is too small for sd {sd}: no finite number of sequences")
     # round away float noise before the ceiling (an exact square must not round up)
-    return max(1, int(np.ceil(round((z * sd / delta) ** 2, 9))))
+    return max(1, int(np.ceil(round(n, 9))))
 
 
 def load_per_sequence(
@@ -288,7 +291,7 @@ def format_resolution(rows: list[dict[str, object]], delta_points: float, decima
             d = r.get(m)
             if not isinstance(d, PairedDifference):
                 continue
-            at_mean = str(d.sequences_to_resolve(abs(d.mean))) if d.mean != 0.0 else "-"
+            at_mean = str(d.sequences_to_resolve(abs(d.mean))) if abs(d.mean) > 1e-12 else "-"
             lines.append(
                 f"| {r['group']} | {label} | {d.n} | {100 * d.sd:{f}} | {100 * d.standard_error:{f}} | "
                 f"{d.sequences_to_resolve(delta_points / 100.0)} | {at_mean} |"
