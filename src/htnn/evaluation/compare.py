@@ -123,11 +123,11 @@ def sequences_to_resolve(sd: float, delta: float, confidence: float = 0.9) -> in
     from scipy.stats import norm
 
     z = float(norm.ppf(0.5 + confidence / 2.0))
-    n = (z * sd / delta) ** 2
-    if not np.isfinite(n):
+    ratio = z * sd / delta
+    if not ratio < 1e150:  # its square would overflow a float
         raise ValueError(f"delta {delta} is too small for sd {sd}: no finite number of sequences")
     # round away float noise before the ceiling (an exact square must not round up)
-    return max(1, int(np.ceil(round(n, 9))))
+    return max(1, int(np.ceil(round(ratio**2, 9))))
 
 
 def load_per_sequence(
