@@ -33,6 +33,8 @@ __all__ = [
 
 #: Metrics compared (columns of the runner's ``per_sequence.csv``).
 METRICS = ("precision", "success_rate")
+#: Their names in the tables.
+METRIC_LABELS = {"precision": "Pr", "success_rate": "SR"}
 
 
 @dataclass(frozen=True)
@@ -257,7 +259,7 @@ def format_table(
         if not isinstance(pr, PairedDifference) or not isinstance(sr, PairedDifference):
             continue
         cells = []
-        for label, d in (("Pr", pr), ("SR", sr)):
+        for label, d in zip(METRIC_LABELS.values(), (pr, sr), strict=True):
             text = _fmt(d, decimals)
             if tolerance is not None and d.below(tolerance):
                 text = f"**{text}**"
@@ -287,8 +289,8 @@ def format_resolution(rows: list[dict[str, object]], delta_points: float, decima
         "|---|---|---|---|---|---|---|",
     ]
     for r in rows:
-        for label, m in (("Pr", "precision"), ("SR", "success_rate")):
-            d = r.get(m)
+        for m in METRICS:
+            d, label = r.get(m), METRIC_LABELS[m]
             if not isinstance(d, PairedDifference):
                 continue
             at_mean = str(d.sequences_to_resolve(abs(d.mean))) if abs(d.mean) > 1e-12 else "-"
