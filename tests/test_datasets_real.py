@@ -43,7 +43,23 @@ OTB_EXPECTED = {
     "Surfer": (376, [275, 137, 23, 26]),
     "Vase": (271, [139, 90, 45, 59]),
     "Woman": (597, [213, 121, 21, 95]),
+    "Bird1": (408, [450, 91, 31, 37]),
+    "Car1": (1020, [23, 88, 66, 55]),
+    "CarScale": (252, [6, 166, 42, 26]),
+    "Couple": (140, [51, 47, 25, 62]),
+    "Deer": (71, [306, 5, 95, 65]),
+    "Dog1": (1350, [139, 112, 51, 36]),
+    "Jogging-1": (307, [111, 98, 25, 101]),
+    "Jogging-2": (307, [180, 79, 37, 114]),
+    "KiteSurf": (84, [204, 41, 23, 30]),
+    "Toy": (271, [152, 102, 40, 67]),
 }
+
+# OTB-50 (TB-50, Wu et al. 2015) members among the sequences above, by hand from the benchmark's list.
+OTB50_PRESENT = {
+    "Bird1", "Car1", "CarScale", "Couple", "Deer", "Diving", "DragonBaby", "Dudek", "Girl", "MotorRolling",
+    "Surfer", "Woman",
+}  # fmt: skip
 
 # the README's attribute table
 README_ATTRIBUTES = {
@@ -58,6 +74,16 @@ README_ATTRIBUTES = {
     "Bolt2": "DEF BC",
     "Surfer": "OPR SV FM IPR LR",
     "Woman": "IV OPR SV OCC DEF MB FM",
+    "Bird1": "DEF FM OV",
+    "Car1": "IV SV BC LR",
+    "CarScale": "SV OCC FM IPR OPR",
+    "Couple": "SV DEF FM OPR BC",
+    "Deer": "MB FM IPR BC",
+    "Dog1": "SV IPR OPR",
+    "Jogging-1": "OCC DEF OPR",
+    "Jogging-2": "OCC DEF OPR",
+    "KiteSurf": "IV OCC IPR OPR",
+    "Toy": "SV FM IPR OPR",
 }
 
 
@@ -72,9 +98,26 @@ def _load_quiet(ds, name):
         return ds[name]
 
 
-def test_otb_generic_lists_all_twelve(otb: OTB) -> None:
-    assert sorted(otb.names) == sorted(OTB_EXPECTED)
-    assert len(otb) == 12
+def _otb_names_on_disk() -> set[str]:
+    """Every OTB sequence on disk, named as OTB names them: ``<Seq>`` or ``<Seq>-<k>`` per target."""
+    names: set[str] = set()
+    for folder in (DATA / "OTB").iterdir():
+        if (folder / "groundtruth_rect.txt").is_file():
+            names.add(folder.name)
+        names |= {f"{folder.name}-{a.name.split('.')[1]}" for a in folder.glob("groundtruth_rect.*.txt")}
+    return names
+
+
+def test_otb_generic_lists_every_sequence_on_disk(otb: OTB) -> None:
+    assert set(otb.names) == _otb_names_on_disk()
+    assert len(otb) == len(otb.names)
+    assert set(OTB_EXPECTED) <= set(otb.names)
+
+
+def test_jogging_two_targets_are_two_sequences(otb: OTB) -> None:
+    one, two = otb["Jogging-1"], otb["Jogging-2"]
+    assert one.frame_paths == two.frame_paths  # one image folder, two annotations
+    assert not np.array_equal(one.init_box, two.init_box)
 
 
 @pytest.mark.parametrize("name", sorted(OTB_EXPECTED))
@@ -106,7 +149,7 @@ def test_dudek_truncated_copy_is_clipped_with_warning(otb: OTB) -> None:
     assert len(seq) == 20
 
 
-@pytest.mark.parametrize("name", ["Vase", "Dudek"])
+@pytest.mark.parametrize("name", ["Vase", "Dudek", "Car1", "Dog1", "Toy"])
 def test_grayscale_frames_come_out_three_channel(otb: OTB, name: str) -> None:
     seq = _load_quiet(otb, name)
     raw = cv2.imread(str(seq.frame_paths[0]), cv2.IMREAD_UNCHANGED)
@@ -126,19 +169,42 @@ def test_otb_attributes_match_readme(otb: OTB, name: str) -> None:
 
 def test_official_versions_skip_absent_sequences() -> None:
     otb100 = OTB100(DATA / "OTB")
-    assert sorted(otb100.names) == sorted(OTB_EXPECTED)
-    assert len(otb100.missing) == 88
+    on_disk = _otb_names_on_disk()
+    assert set(otb100.names) == on_disk  # every sequence here is a TB-100 sequence
+    assert len(otb100.names) + len(otb100.missing) == 100
     otb50 = OTB50(DATA / "OTB")
-    assert set(otb50.names) == {"Diving", "DragonBaby", "Dudek", "Girl", "MotorRolling", "Surfer", "Woman"}
+    assert OTB50_PRESENT <= set(otb50.names) <= on_disk
+    assert len(otb50.names) + len(otb50.missing) == 50
     with pytest.raises(LayoutError, match=r"Basketball.*OTB[/\\]Basketball"):
         otb50["Basketball"]
     with pytest.raises(KeyError):
         otb50["Bird2"]  # present on disk but not an OTB-50 sequence
 
 
+def test_vot2015_lists_its_list_txt() -> None:
+    listed = (DATA / "VOT2015" / "list.txt").read_text().split()
+    assert VOT2015(DATA / "VOT2015").names == listed
+    assert {"bag", "ball2", "motocross1"} <= set(listed)
+
+
+# (frames, first polygon's axis-aligned min/max box) by hand from each groundtruth.txt's first line
+VOT_EXPECTED = {
+    "ball2": (41, [529.0, 48.0, 19.0, 20.0]),
+    "motocross1": (164, [106.5, 68.5, 130.0, 125.0]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(VOT_EXPECTED))
+def test_vot2015_count_and_first_box(name: str) -> None:
+    n, minmax = VOT_EXPECTED[name]
+    seq = VOT2015(DATA / "VOT2015", box_mode="minmax")[name]
+    assert len(seq) == n == len(seq.boxes)
+    np.testing.assert_allclose(seq.init_box, minmax, atol=1e-9)
+    assert np.isfinite(seq.boxes).all()
+
+
 def test_vot2015_bag_polygon_to_box() -> None:
     ds = VOT2015(DATA / "VOT2015")
-    assert ds.names == ["bag"]
     seq = ds["bag"]
     assert len(seq) == 196
     # first polygon: 291.827,203.603,396.382,264.289,442.173,185.397,337.618,124.711
@@ -155,6 +221,13 @@ def test_vot2015_bag_polygon_to_box() -> None:
     assert seq.frame(0).shape[2] == 3
 
 
+def test_dtb70_mountainbike6() -> None:
+    seq = DTB70(DATA / "DTB70")["MountainBike6"]
+    assert len(seq) == 81 == len(seq.boxes)
+    np.testing.assert_array_equal(seq.init_box, [618, 329, 53, 46])
+    assert seq.frame(0).shape == (720, 1280, 3)
+
+
 def test_dtb70_surfing06_half_pixels() -> None:
     seq = DTB70(DATA / "DTB70")["Surfing06"]
     assert len(seq) == 106
@@ -164,10 +237,31 @@ def test_dtb70_surfing06_half_pixels() -> None:
     assert seq.frame(0).shape == (720, 1280, 3)
 
 
-def test_uav123_10fps_wakeboard7() -> None:
+# (frames, first box) by hand from each anno/UAV123_10fps/<seq>.txt
+UAV_EXPECTED = {
+    "boat5": (169, [541, 296, 188, 130]),
+    "truck2": (129, [1152, 503, 45, 17]),
+    "wakeboard7": (67, [623, 299, 11, 38]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(UAV_EXPECTED))
+def test_uav123_10fps_count_first_box_and_frame_rate(name: str) -> None:
     ds = UAV123_10fps(DATA / "UAV123_10fps")
-    assert ds.names == ["wakeboard7"]
-    seq = ds["wakeboard7"]
+    n, first = UAV_EXPECTED[name]
+    seq = ds[name]
+    assert len(seq) == n and seq.fps == 10.0
+    np.testing.assert_array_equal(seq.init_box, first)
+    assert seq.frame(0).shape == (720, 1280, 3)
+
+
+def test_uav123_10fps_lists_every_annotated_sequence() -> None:
+    annotated = {p.stem for p in (DATA / "UAV123_10fps/anno/UAV123_10fps").glob("*.txt")}
+    assert set(UAV123_10fps(DATA / "UAV123_10fps").names) == annotated
+
+
+def test_uav123_10fps_wakeboard7() -> None:
+    seq = UAV123_10fps(DATA / "UAV123_10fps")["wakeboard7"]
     assert len(seq) == 67 and seq.fps == 10.0
     np.testing.assert_array_equal(seq.init_box, [623, 299, 11, 38])
     np.testing.assert_array_equal(seq.boxes[-1], [940, 303, 30, 52])
@@ -196,8 +290,10 @@ def test_open_sequence_real(rel: str, name: str, n: int, first) -> None:
 
 
 def test_load_dataset_real() -> None:
-    assert len(load_dataset("otb", DATA / "OTB")) == 12
+    assert set(load_dataset("otb", DATA / "OTB").names) == _otb_names_on_disk()
     assert load_dataset("OTB100", DATA / "OTB").name == "OTB100"
-    assert load_dataset("vot2015", DATA / "VOT2015").names == ["bag"]
-    assert load_dataset("dtb70", DATA / "DTB70").names == ["Surfing06"]
-    assert load_dataset("uav123_10fps", DATA / "UAV123_10fps").names == ["wakeboard7"]
+    assert load_dataset("vot2015", DATA / "VOT2015").names == VOT2015(DATA / "VOT2015").names
+    dtb_folders = {d.name for d in (DATA / "DTB70").iterdir() if (d / "img").is_dir()}
+    assert set(load_dataset("dtb70", DATA / "DTB70").names) == dtb_folders
+    annotated = {p.stem for p in (DATA / "UAV123_10fps/anno/UAV123_10fps").glob("*.txt")}
+    assert set(load_dataset("uav123_10fps", DATA / "UAV123_10fps").names) == annotated
