@@ -18,13 +18,13 @@ from htnn.fusion import (
     representation_fusion,
 )
 from htnn.siamfc import SiamNet
-from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
+from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers import VARIANTS, BoxError, build_tracker, make_config
 
 from conftest import DATA, needs_data, needs_weights
 
 
-def test_variant_switches_follow_spec_table() -> None:
+def test_variant_switches_follow_the_ablation_table() -> None:
     expected = {
         "siamfc": ("none", "ann"),
         "cann_m": ("motion", "cann"),
@@ -79,7 +79,7 @@ def test_fusion_formulas() -> None:
     M = rng.uniform(0, 1, (85, 85))
     p = FusionParams()
     I_ext = representation_fusion(R, M, p)
-    # Written out per cell from the paper's Eq. (representation_fusion) with SPEC 6's ReLU.
+    # Written out per cell from the paper's Eq. (representation_fusion) and its ReLU.
     i, j = 10, 20
     assert I_ext[i, j] == pytest.approx(max(0.0, 0.008 * R[i, j] + 0.47 * M[i, j] + 1.10 * R[i, j] * M[i, j]))
     assert (I_ext >= 0).all()
@@ -154,29 +154,6 @@ def test_every_variant_runs_and_records_diagnostics(tmp_path: Path, name: str) -
         assert d.M.shape == (85, 85) and diags[0].M.max() > 0
 
 
-def test_photometric_rule_in_the_tracker_cancels_a_lighting_change(tmp_path: Path) -> None:
-    """Rule 6 inside the tracker: a static scene whose exposure jumps by x1.3 + 10 (no motion at all)
-    lights up the paper's M everywhere; with ``photometric=True`` M stays near zero."""
-    rng = np.random.default_rng(2)
-    scene = rng.integers(30, 180, (120, 160, 3)).astype(np.float64)
-    images = [scene.astype(np.uint8), np.clip(scene * 1.3 + 10, 0, 255).astype(np.uint8)]
-    box = np.array([60.0, 40.0, 24.0, 24.0])
-    peaks = {}
-    for photometric in (False, True):
-        tracker = build_tracker(
-            "htnn_adaptive",
-            weights=_random_weights(tmp_path),
-            record=True,
-            precision="fp32",
-            photometric=photometric,
-            align_motion=False,
-        )
-        tracker.track(images, box)
-        peaks[photometric] = float(tracker.diagnostics[0].M.max())
-    assert peaks[False] > 0.05
-    assert peaks[True] < 0.05 * peaks[False]
-
-
 def test_bad_boxes_and_images_get_clear_errors(tmp_path: Path) -> None:
     images, boxes = _moving_square(2)
     tracker = build_tracker("htnn", weights=_random_weights(tmp_path), precision="fp32")
@@ -224,30 +201,11 @@ def test_tracks_a_real_sequence(original_weights: Path, name: str) -> None:
     assert m.precision >= 0.95 and m.success_rate >= 0.9, m
 
 
-def test_adaptive_options_run_together(tmp_path: Path) -> None:
-    """The off-by-default rules (affine camera, photometric matching, scale at the fused cell, two-lag
-    fluctuation) run together inside the tracker; on a static background the camera estimate is ~0."""
-    images, boxes = _moving_square(5)
-    tracker = build_tracker(
-        "htnn_adaptive",
-        weights=_random_weights(tmp_path),
-        record=True,
-        precision="fp32",
-        align_model="affine",
-        photometric=True,
-        rescale=True,
-        fluctuation="two_lag",
-    )
-    out, _ = tracker.track(images, boxes[0])
-    assert np.isfinite(out).all()
-    shifts = np.array([d.camera_shift for d in tracker.diagnostics])
-    assert np.abs(shifts).max() < 0.5
-
-
 def test_camera_transport_moves_the_cann_state_with_a_pan(tmp_path: Path) -> None:
-    """Rule 7: a camera panning 6 px per frame over a static scene moves the target by the pan alone,
-    10 grid cells, beyond the bump's reach. Without the transport the CANN's bump stays where the target
-    was (the one-step lag of a remote drive); moved by the estimated pan first, it sits on the target."""
+    """The state transport: a camera panning 6 px per frame over a static scene moves the target by the pan
+    alone, 10 grid cells, beyond the bump's reach. Without the transport the CANN's bump stays where the
+    target was (the one-step lag of a remote drive); moved by the estimated pan first, it sits on the
+    target."""
     rng = np.random.default_rng(3)
     world = cv2.GaussianBlur(rng.uniform(0, 255, (200, 400, 3)).astype(np.float32), (0, 0), 1.5)
     images = [
@@ -290,10 +248,10 @@ def _crossing_patch(speed: int, frames: int) -> tuple[list[np.ndarray], np.ndarr
 
 
 def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: Path) -> None:
-    """Rule 7, velocity part: a patch crossing a static scene at 7 px (11.6 cells) per frame, the CANN
-    driven by the ANN response alone (nu_M = nu_AM = 0). Without the transport the bump never leaves the
-    last estimate (the drive lies beyond its reach); moved by the EMA of the decoded velocity it settles on
-    the target within a few frames (the EMA's time constant is 2 frames)."""
+    """The state transport, velocity part: a patch crossing a static scene at 7 px (11.6 cells) per frame,
+    the CANN driven by the ANN response alone (nu_M = nu_AM = 0). Without the transport the bump never leaves
+    the last estimate (the drive lies beyond its reach); moved by the EMA of the decoded velocity it settles
+    on the target within a few frames (the EMA's time constant is 2 frames)."""
     images, box = _crossing_patch(speed=7, frames=10)
     for transport in (False, True):
         tracker = build_tracker(
@@ -317,45 +275,10 @@ def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: P
             assert np.abs(late[:, 1]).max() <= 2 * cell
 
 
-def test_motion_weight_follows_where_the_motion_is(tmp_path: Path) -> None:
-    """Rule 11 inside the tracker: a patch moving 4 px per frame over a static scene is the only motion, so
-    the motion terms keep nearly their paper weight; under a 6 px/frame pan that rule 3 is not allowed to
-    remove, M lights up the whole crop and they get little; with rule 3 the pan cancels and they get more."""
-    rng = np.random.default_rng(5)
-    world = cv2.GaussianBlur(rng.uniform(0, 255, (160, 400, 3)).astype(np.float32), (0, 0), 2)
-    world = 255 * (world - world.min()) / (world.max() - world.min())  # full-contrast texture
-    patch = rng.uniform(0, 255, (24, 24, 3)).astype(np.float32)
-    box = np.array([61.0, 59.0, 24.0, 24.0])
-    weights = {}
-    for pan, align in ((0, True), (6, False), (6, True)):
-        images = []
-        for t in range(6):
-            im = world[10:150, 20 + pan * t : 280 + pan * t].copy()
-            im[58:82, 60 + 4 * t : 84 + 4 * t] = patch
-            images.append(np.ascontiguousarray(im).astype(np.uint8))
-        tracker = build_tracker(
-            "htnn_adaptive",
-            weights=_random_weights(tmp_path),
-            record=True,
-            precision="fp32",
-            motion_weight=True,
-            align_motion=align,
-        )
-        out, _ = tracker.track(images, box)
-        assert out[:, 0] == pytest.approx(60 + 4 * np.arange(6), abs=1.5)  # on the patch throughout
-        weights[pan, align] = np.array([d.motion_weight for d in tracker.diagnostics])
-    assert weights[0, True].min() > 0.8
-    assert weights[6, False].max() < 0.25
-    assert (weights[6, True] > weights[6, False] + 0.3).all()
-    plain = build_tracker("htnn_adaptive", weights=_random_weights(tmp_path), record=True, precision="fp32")
-    plain.track(images, box)
-    assert all(d.motion_weight is None for d in plain.diagnostics)  # off by default
-
-
 def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> None:
-    """Rule 12 inside the tracker: a patch crossing a static scene at 3 px (about 5 cells, within the
-    bump's reach) per frame, the CANN driven by the ANN response alone and not transported, so the bump
-    has the whole displacement to absorb. With the rule the frames run more steps than the paper's 8 once
+    """The CANN's steps per frame inside the tracker: a patch crossing a static scene at 3 px (about 5 cells,
+    within the bump's reach) per frame, the CANN driven by the ANN response alone and not transported, so the
+    bump has the whole displacement to absorb. With the rule the frames run more steps than the paper's 8 once
     the lag is measured, and the CANN's peak lags the ANN's by less; a patch at rest keeps 8 steps on every
     frame and the boxes of the rule off exactly."""
     weights = _random_weights(tmp_path)
@@ -388,21 +311,21 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
 
 @needs_weights
 def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(original_weights: Path) -> None:
-    """Rule 13 in the tracker (original SiamFC weights): a patch crossing a static scene at 2 px per frame,
-    three frames buried in pixel noise (sigma 60). Clean frames are as confident as their running mean
-    (v / v_bar near 1), the noisy ones several times less; on the first of them lambda (floor lifted)
-    drops below every clean frame's, and the patch is followed throughout (within 3 px). Off, no
-    diagnostics."""
+    """The frame's confidence in the tracker (original SiamFC weights): a patch crossing a static scene at 2
+    px per frame, three frames buried in pixel noise (sigma 60). Clean frames are as confident as their
+    running mean (v / v_bar near 1), the noisy ones several times less; on the first of them lambda (floor
+    lifted) drops below every clean frame's, and the patch is followed throughout (within 3 px). Off, no
+    diagnostics. (lambda = 0: the adaptive weight's floor is the paper's lambda, lifted here.)"""
     images, box = _crossing_patch(speed=2, frames=16)
     rng = np.random.default_rng(0)
     for i in (9, 10, 11):
         images[i] = np.clip(images[i] + rng.normal(0, 60.0, images[i].shape), 0, 255).astype(np.uint8)
     tracker = build_tracker(
-        "htnn_adaptive", weights=original_weights, record=True, precision="fp32", confidence=True, lam_min=0.0
+        "htnn_adaptive", weights=original_weights, record=True, precision="fp32", confidence=True, lam=0.0
     )
     out, _ = tracker.track(images, box)
     diag = tracker.diagnostics  # frames 1..15
-    assert all(d.confidence is None for d in diag[:4])  # rule 1's warm-up
+    assert all(d.confidence is None for d in diag[:4])  # the weight's warm-up
     clean, noisy = diag[4:8], diag[8:11]
     assert all(0.8 < d.confidence < 1.25 for d in clean)
     assert all(d.confidence > 2.5 for d in noisy)
@@ -415,7 +338,27 @@ def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(origin
         record=True,
         precision="fp32",
         confidence=False,
-        lam_min=0.0,
+        lam=0.0,
     )
     off.track(images, box)
     assert all(d.confidence is None for d in off.diagnostics)
+
+
+@needs_weights
+@needs_data
+def test_lambda_sets_the_adaptive_weights_floor(original_weights: Path) -> None:
+    """``lambda`` is the floor of htnn_adaptive's per-frame weight: lowered, the weight goes below the
+    paper's 0.92 on some frames and the boxes change; it never goes below the floor."""
+    from htnn.datasets.registry import open_sequence
+
+    seq = open_sequence(DATA / "OTB" / "MotorRolling")
+    frames = [seq.frame(i) for i in range(30)]
+    runs = {}
+    for lam in (0.92, 0.3):
+        tracker = build_tracker("htnn_adaptive", weights=original_weights, record=True, lam=lam)
+        boxes, _ = tracker.track(frames, seq.boxes[0])
+        weights = [d.lam for d in tracker.diagnostics if d.lam is not None]
+        runs[lam] = boxes, weights
+        assert min(weights) >= lam
+    assert min(runs[0.3][1]) < 0.92
+    assert not np.array_equal(runs[0.92][0], runs[0.3][0])

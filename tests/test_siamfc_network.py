@@ -129,7 +129,7 @@ def test_auto_precision_is_bf16_only_where_the_cpu_runs_it_natively(monkeypatch)
     bf16 on CPUs with native bf16 convolutions, fp32 elsewhere (emulated bf16 measured 8x slower than
     fp32 on an AVX2-only CPU); explicit choices are kept and unknown ones are refused by name."""
     from htnn.siamfc import network
-    from htnn.siamfc.tracker import SiamFCParams
+    from htnn.siamfc.branch import SiamFCParams
 
     for native, expected in ((True, "bf16"), (False, "fp32")):
         monkeypatch.setattr(network, "cpu_has_fast_bf16", lambda native=native: native)

@@ -20,6 +20,7 @@ from htnn.experiments.common import (
     write_json,
     write_table,
 )
+from htnn.trackers.registry import parameter_default
 
 __all__ = [
     "PAPER_DEFAULTS",
@@ -32,17 +33,10 @@ __all__ = [
     "run_sensitivity",
 ]
 
-#: The paper's values (implementation details); sweeps are centred on them.
-PAPER_DEFAULTS: dict[str, float] = {
-    "tau_c": 0.71,
-    "A": 2.01,
-    "k": 0.08,
-    "a": 0.40,
-    "nu_A": 0.008,
-    "nu_M": 0.47,
-    "nu_AM": 1.10,
-    "lambda": 0.92,
-}
+#: The swept parameters, by the paper's symbols.
+SWEPT = ("tau_c", "A", "k", "a", "nu_A", "nu_M", "nu_AM", "lambda")
+#: Their defaults (the paper's values, read from the parameter dataclasses); sweeps are centred on them.
+PAPER_DEFAULTS: dict[str, float] = {name: float(parameter_default(name)) for name in SWEPT}
 #: Default grids (nu_A covers both the paper's 0.008 and the prior code's ~0.078; log-centred).
 FULL_GRIDS: dict[str, list[float]] = {
     "tau_c": [0.35, 0.5, 0.71, 1.0, 1.4],

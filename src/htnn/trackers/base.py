@@ -8,32 +8,9 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from htnn.boxes import BoxError, validate_box
+
 __all__ = ["Tracker", "BoxError", "validate_box", "track_frames"]
-
-
-class BoxError(ValueError):
-    """An initial box is malformed, NaN, of zero size or outside the image; the message names the value."""
-
-
-def validate_box(
-    box: Iterable[float], image_shape: tuple[int, ...] | None = None, where: str = "box"
-) -> np.ndarray:
-    """Check an ``x, y, w, h`` box and return it as float64; raises :class:`BoxError` naming the fault."""
-    try:
-        b = np.asarray(list(box), dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise BoxError(f"{where}: not four numbers x,y,w,h: {box!r}") from exc
-    if b.size != 4:
-        raise BoxError(f"{where}: expected four numbers x,y,w,h, got {b.size}: {b.tolist()}")
-    if not np.isfinite(b).all():
-        raise BoxError(f"{where}: contains NaN or infinite values: {b.tolist()}")
-    if b[2] <= 0 or b[3] <= 0:
-        raise BoxError(f"{where}: width and height must be positive, got w={b[2]:g}, h={b[3]:g}")
-    if image_shape is not None:
-        h, w = image_shape[:2]
-        if b[0] >= w or b[1] >= h or b[0] + b[2] <= 0 or b[1] + b[3] <= 0:
-            raise BoxError(f"{where}: {b.tolist()} lies entirely outside the {w}x{h} image")
-    return b
 
 
 class Tracker(abc.ABC):

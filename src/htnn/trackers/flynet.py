@@ -11,7 +11,7 @@ A pair (exemplar, search) is turned into a 17 x 17 response map without convolut
 6. an MLP 512 -> 1024 -> 1024 -> 17^2 (ReLU between) gives the response logits, reshaped to 17 x 17.
 
 Downstream FlyNet shares SiamFC's interface (paper: "the same downstream response-map interface"): the
-tracker runs :class:`htnn.siamfc.tracker.SiamFCBranch` (three scales, bicubic upsampling to the 85-cell
+tracker runs :class:`htnn.siamfc.branch.SiamFCBranch` (three scales, bicubic upsampling to the 85-cell
 grid, scale penalty, window, argmax, damped scale) with :class:`FlyNetMatcher` standing in for the SiamNet.
 Each response cell is SiamFC's 8 search-crop pixels, so the 17 x 17 map covers the same displacements.
 
@@ -37,8 +37,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.siamfc.checkpoints import CheckpointError, load_state_dict_strict
-from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
 
 __all__ = [

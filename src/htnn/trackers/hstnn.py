@@ -2,7 +2,7 @@
 branch" and its Table of the temporal head).
 
 Per frame the SiamFC branch evaluates its three scales, upsamples them to the 85 x 85 grid, applies the
-scale penalty and selects the scale (:meth:`htnn.siamfc.tracker.SiamFCBranch.respond`). The selected
+scale penalty and selects the scale (:meth:`htnn.siamfc.branch.SiamFCBranch.respond`). The selected
 response ``r_t`` (1 x 85 x 85) is min-max normalised and fed to two parallel recurrent cells:
 
 - :class:`ConvGRUCell`: 3 x 3 convolutional GRU, 1 -> 16 channels (update/reset gates, tanh candidate);
@@ -37,9 +37,9 @@ import numpy as np
 import torch
 from torch import nn
 
+from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.siamfc.checkpoints import CheckpointError, load_siamfc, load_state_dict_strict
 from htnn.siamfc.network import SiamNet
-from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
 
 __all__ = [

@@ -12,12 +12,12 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
-from htnn.adaptive import AdaptiveParams
+from htnn.adaptive.params import AdaptiveParams
 from htnn.cann import CANNParams
 from htnn.fusion import FusionParams
-from htnn.siamfc.tracker import SiamFCParams
+from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker
-from htnn.trackers.pipeline import HybridConfig, HybridTracker
+from htnn.trackers.hybrid import HybridConfig, HybridTracker
 
 __all__ = [
     "TRACKERS",
@@ -31,9 +31,10 @@ __all__ = [
     "WeightsError",
     "ADAPTIVE_VARIANTS",
     "resolved_parameters",
+    "parameter_default",
 ]
 
-#: The HTNN family: name -> (CANN drive, decoded map), SPEC section 8.
+#: The HTNN family: name -> (CANN drive, decoded map), the paper's ablation.
 VARIANTS: dict[str, tuple[str, str]] = {
     "htnn": ("fused", "fused"),
     "siamfc": ("none", "ann"),
@@ -44,7 +45,8 @@ VARIANTS: dict[str, tuple[str, str]] = {
     "htnn_adaptive": ("fused", "fused"),
 }
 
-#: Variants built with adaptive fusion (:mod:`htnn.adaptive`); every other variant keeps fixed parameters.
+#: Variants built with adaptive fusion (:mod:`htnn.adaptive`); every other variant keeps the paper's
+#: fixed parameters.
 ADAPTIVE_VARIANTS = frozenset({"htnn_adaptive"})
 
 #: The paper's symbols -> our field names.
@@ -109,6 +111,18 @@ def make_config(variant: str, **params: Any) -> HybridConfig:
     return HybridConfig(siamfc=siamfc, cann=cann, fusion=FusionParams(**groups["fusion"]), **top)
 
 
+def parameter_default(name: str, variant: str = "htnn") -> Any:
+    """The default of the flat parameter ``name`` (a field or one of the paper's symbols) in ``variant``."""
+    config = make_config(variant)
+    field_name = PARAMETER_ALIASES.get(name, name)
+    for group in (config.cann, config.fusion, config.siamfc, config.adaptive):
+        if group is not None and field_name in _fields(type(group)):
+            return getattr(group, field_name)
+    if field_name in ("seed", "drive", "decode"):
+        return getattr(config, field_name)
+    raise KeyError(f"unknown tracker parameter {name!r} of {variant!r}")
+
+
 #: Keyword arguments of the hybrid factories that are not :class:`HybridConfig` fields.
 _HYBRID_FACTORY_KEYWORDS = ("out_bias", "out_scale")
 
@@ -168,7 +182,12 @@ def _hybrid_factory(variant: str) -> Factory:
 
         config = make_config(variant, **params)
         net = load_siamfc(resolve_weights(weights), out_scale=out_scale, out_bias=out_bias)
-        return HybridTracker(net, config, name=variant, record=record)
+        branch = SiamFCBranch(net, config.siamfc)
+        if variant in ADAPTIVE_VARIANTS:
+            from htnn.adaptive.tracker import AdaptiveTracker
+
+            return AdaptiveTracker(branch, config, name=variant, record=record)
+        return HybridTracker(branch, config, name=variant, record=record)
 
     factory.__doc__ = f"Build the {variant!r} tracker of the HTNN family."
     return factory

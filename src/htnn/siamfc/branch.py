@@ -1,10 +1,11 @@
-"""SiamFC online inference (paper Algorithm 1, SPEC section 4): the ANN branch of every tracker.
+"""SiamFC online inference (paper Algorithm 1): the SiamFC implementation of the ANN branch.
 
 Per frame the branch crops three scaled search regions around the previous centre, computes their
 response maps, upsamples them bicubically onto the N x N grid (N = 17 x response_up), applies the scale
-penalty, selects the scale, and exposes the chosen scale's raw response R and the normalised S_A (SPEC
-section 7). Decoding a grid cell into an image displacement and the damped scale update are separate
-calls, so a hybrid tracker can decode from another map (S_C, S_H) on the same grid.
+penalty, selects the scale, and exposes the chosen scale's raw response R and the normalised S_A
+(:func:`htnn.fusion.normalise_ann_response`). Decoding a grid cell into an image displacement and the
+damped scale update are separate calls (the interface of :mod:`htnn.branch`), so a hybrid tracker can
+decode from another map (S_C, S_H) on the same grid.
 """
 
 from __future__ import annotations
@@ -17,16 +18,17 @@ import cv2
 import numpy as np
 import torch
 
+from htnn.boxes import box_from_centre, centre_from_box
 from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.siamfc.network import SiamNet, resolve_precision
 
-__all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch", "box_from_centre"]
+__all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
 
 
 @dataclass(frozen=True)
 class SiamFCParams:
-    """SiamFC's standard inference constants (SPEC section 4).
+    """SiamFC's standard inference constants (siamfc-pytorch's, which are the paper's).
 
     Attributes:
         exemplar_sz: template crop side (127).
@@ -86,18 +88,11 @@ class AnnFrame:
     """What the ANN branch computed for one frame (all maps N x N, float64)."""
 
     R: np.ndarray  # chosen scale's raw response (out_scale, out_bias and scale penalty applied), upsampled
-    S_A: np.ndarray  # normalised response with the window (SPEC section 7), peak 1
+    S_A: np.ndarray  # normalised response with the window, peak 1
     scale_id: int  # index of the chosen scale
     x_sz: float  # the chosen scale's search side in image pixels
     peak_scores: np.ndarray  # penalised peak per scale
     R_scales: np.ndarray | None = None  # every scale's penalised upsampled response (S x N x N)
-
-
-def box_from_centre(center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
-    """[x, y, w, h] (1-based) of a 0-based (row, col) centre and an (h, w) size."""
-    cy, cx = center
-    h, w = target_sz
-    return np.array([cx + 1 - (w - 1) / 2, cy + 1 - (h - 1) / 2, w, h], dtype=np.float64)
 
 
 class SiamFCBranch:
@@ -117,10 +112,7 @@ class SiamFCBranch:
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         """Template from the first frame; ``box`` is [x, y, w, h] in 1-based pixel convention."""
         p = self.params
-        x, y, w, h = (float(v) for v in box)
-        # siamfc-pytorch convention: 1-based box -> 0-based centre of the pixel grid.
-        self.center = np.array([y - 1 + (h - 1) / 2, x - 1 + (w - 1) / 2], dtype=np.float64)
-        self.target_sz = np.array([h, w], dtype=np.float64)
+        self.center, self.target_sz = centre_from_box(box)
         self.z_sz = context_size(self.target_sz, p.context)
         self.x_sz = self.z_sz * p.instance_sz / p.exemplar_sz
         self.avg_color = tuple(float(v) for v in image.reshape(-1, image.shape[-1]).mean(axis=0))
@@ -134,6 +126,14 @@ class SiamFCBranch:
         twin.center = self.center.copy()
         twin.target_sz = self.target_sz.copy()
         return twin
+
+    def same_state(self, other: SiamFCBranch) -> bool:
+        """Whether ``other`` crops exactly the regions this branch crops (same centre and sizes)."""
+        return (
+            np.array_equal(other.center, self.center)
+            and np.array_equal(other.target_sz, self.target_sz)
+            and other.x_sz == self.x_sz
+        )
 
     @property
     def box(self) -> np.ndarray:
@@ -174,11 +174,11 @@ class SiamFCBranch:
         return disp_cells * self.cell_size(frame)
 
     def cell_size(self, frame: AnnFrame) -> float:
-        """Image pixels per grid cell at the chosen scale (SPEC section 1)."""
+        """Image pixels per grid cell at the chosen scale: cell_pixels x the search side / instance_sz."""
         return self.params.cell_pixels * frame.x_sz / self.params.instance_sz
 
     def footprint(self, frame: AnnFrame) -> float:
-        """Image-pixel side of the N x N response footprint at the chosen scale (SPEC section 5)."""
+        """Image-pixel side of the N x N response footprint at the chosen scale."""
         return self.n * self.cell_size(frame)
 
     def apply(self, loc: np.ndarray | tuple[float, float], frame: AnnFrame) -> np.ndarray:

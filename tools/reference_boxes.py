@@ -1,0 +1,118 @@
+"""Record, or check against a recording, the boxes of trackers on the real development sequences.
+
+A refactoring that must not change what any tracker computes is checked with this script: record the
+boxes once at a trusted commit, then check the working tree against them. Boxes are compared exactly
+(float64, bit for bit) with one torch thread per process, so the arithmetic order is fixed.
+
+    python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2]
+    python tools/reference_boxes.py check --reference boxes.npz [--workers 2]
+
+The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
+of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
+``precision=fp32``. Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_TRACKERS = ("siamfc", "htnn", "cann_dh", "htnn_est_only", "htnn_adaptive")
+
+
+def _sequence_specs() -> list[tuple[str, str, int | None]]:
+    """(name, folder, target) of every development sequence, second targets included."""
+    from htnn.datasets.devdata import dev_sequence_dirs
+    from htnn.datasets.registry import open_sequence
+
+    specs: list[tuple[str, str, int | None]] = []
+    for folder in dev_sequence_dirs():
+        targets = sorted(folder.glob("groundtruth_rect.*.txt"))
+        if targets and not (folder / "groundtruth_rect.txt").is_file():
+            for anno in targets:
+                k = int(anno.name.split(".")[1])
+                specs.append((open_sequence(folder, target=k).name, str(folder), k))
+        else:
+            specs.append((open_sequence(folder).name, str(folder), None))
+    return specs
+
+
+def _track(job: tuple[str, str, str, int | None, str]) -> tuple[str, str, np.ndarray]:
+    tracker_name, seq_name, folder, target, weights = job
+    import warnings
+
+    import torch
+
+    from htnn.datasets.registry import open_sequence
+    from htnn.trackers import build_tracker
+
+    torch.set_num_threads(1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        seq = open_sequence(Path(folder), target=target)
+    tracker = build_tracker(tracker_name, weights=weights, precision="fp32")
+    boxes, _ = tracker.track((seq.frame(i) for i in range(len(seq))), seq.boxes[0])
+    return tracker_name, seq_name, np.asarray(boxes, dtype=np.float64)
+
+
+def _run(trackers: list[str], workers: int) -> dict[str, np.ndarray]:
+    from htnn.datasets.devdata import shared_weights
+
+    weights = shared_weights()
+    if weights is None:
+        sys.exit("reference_boxes: ../shared/weights/siamfc_original is absent")
+    jobs = [(t, n, f, k, str(weights)) for t in trackers for n, f, k in _sequence_specs()]
+    out: dict[str, np.ndarray] = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for i, (t, n, boxes) in enumerate(pool.map(_track, jobs), 1):
+            out[f"{t}/{n}"] = boxes
+            print(f"[{i}/{len(jobs)}] {t} {n}: {len(boxes)} frames", flush=True)
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    rec = sub.add_parser("record", help="track and write the boxes to an .npz file")
+    rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
+    rec.add_argument("--trackers", nargs="+", default=list(DEFAULT_TRACKERS), help="registry tracker names")
+    chk = sub.add_parser("check", help="track and compare with a recording")
+    chk.add_argument("--reference", type=Path, required=True, help="an .npz file written by record")
+    for p in (rec, chk):
+        p.add_argument("--workers", type=int, default=2, help="processes, one torch thread each")
+    args = parser.parse_args(argv)
+
+    if args.command == "record":
+        boxes = _run(args.trackers, args.workers)
+        np.savez_compressed(args.out, **boxes)
+        print(f"wrote {len(boxes)} box tracks to {args.out}")
+        return 0
+
+    if not args.reference.is_file():
+        print(f"reference_boxes: no such file: {args.reference}", file=sys.stderr)
+        return 2
+    reference = dict(np.load(args.reference))
+    trackers = sorted({key.split("/")[0] for key in reference})
+    current = _run(trackers, args.workers)
+    differ = 0
+    for key in sorted(reference):
+        if key not in current:
+            print(f"MISSING  {key}")
+            differ += 1
+        elif reference[key].shape != current[key].shape or not np.array_equal(reference[key], current[key]):
+            n = min(len(reference[key]), len(current[key]))
+            frames = np.flatnonzero((reference[key][:n] != current[key][:n]).any(axis=1))
+            first = int(frames[0]) if frames.size else n
+            print(f"DIFFERS  {key}: {frames.size} frames differ, first at frame {first}")
+            differ += 1
+    same = len(reference) - differ
+    print(f"{same} of {len(reference)} box tracks identical")
+    return 0 if differ == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
