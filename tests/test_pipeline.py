@@ -362,3 +362,45 @@ def test_lambda_sets_the_adaptive_weights_floor(original_weights: Path) -> None:
         assert min(weights) >= lam
     assert min(runs[0.3][1]) < 0.92
     assert not np.array_equal(runs[0.92][0], runs[0.3][0])
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"lam": "abc"}, "lambda must be a number"),
+        ({"lambda": 1.5}, "lambda must be <= 1"),
+        ({"steps": 2.5}, "steps .L. must be an integer"),
+        ({"steps": "abc"}, "steps .L. must be an integer"),
+        ({"steps": 100_000_000}, "steps .L. must be <= 10000"),
+        ({"window_influence": float("nan")}, "window_influence must be finite"),
+        ({"scale_lr": float("inf")}, "scale_lr must be finite"),
+        ({"total_stride": 0}, "total_stride must be >= 1"),
+        ({"context": -5}, "context must be >= 0"),
+        ({"response_up": True}, "response_up must be an integer"),
+        ({"exemplar_sz": 0}, "exemplar_sz must be >= 15"),
+        ({"scale_num": 4}, "scale_num must be odd"),
+        ({"tau_c": 0.0}, "tau must be > 0"),
+        ({"nu_M": -1.0}, "nu_M must be >= 0"),
+        ({"motion_filter": "median"}, "motion_filter must be one of"),
+        ({"seed": -1}, "seed must be >= 0"),
+        ({"precision": 16}, "precision must be a name"),
+    ],
+)
+def test_bad_parameter_values_are_refused_naming_the_parameter(params: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        make_config("htnn", **params)
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"jump_ratio": 0.0}, "jump_ratio must be > 0"),
+        ({"redetect": 1}, "redetect must be true or false"),
+        ({"arbitration_horizon": 0}, "arbitration_horizon must be >= 1"),
+        ({"warmup_lam": 2.0}, "warmup_lam must be <= 1"),
+        ({"memory": float("nan")}, "memory must be finite"),
+    ],
+)
+def test_bad_adaptive_values_are_refused_naming_the_parameter(params: dict, message: str) -> None:
+    with pytest.raises(ValueError, match=message):
+        make_config("htnn_adaptive", **params)

@@ -24,6 +24,8 @@ import scipy.fft
 import torch
 import torch.nn.functional as F
 
+from htnn.validation import check_choice, check_integer, check_number
+
 #: States may be torch tensors (batched, benchmarks, theory) or NumPy arrays (the tracker's batch-1 path).
 Array = torch.Tensor | np.ndarray
 
@@ -57,7 +59,7 @@ class CANNParams:
         A: A, the amplitude of the Gaussian recurrent kernel J.
         k: k, the strength of the global divisive inhibition.
         a: a, the kernel width in radians of the torus (0.40 rad is about 5.4 cells at N = 85).
-        recentre: how the state is carried to the next frame (SPEC section 3): ``"peak"`` shifts U so the
+        recentre: how the state is carried to the next frame's grid: ``"peak"`` shifts U so the
             CANN's own peak sits at the grid centre; ``"estimate"`` shifts by the decoded estimate's
             displacement so the bump keeps its image position; ``"none"`` never shifts.
     """
@@ -72,18 +74,12 @@ class CANNParams:
     recentre: str = "peak"
 
     def __post_init__(self) -> None:
-        if self.n < 3:
-            raise ValueError(f"CANN grid size n (N) must be at least 3, got {self.n}")
-        if self.steps < 0:
-            raise ValueError(f"CANN steps (L) must be >= 0, got {self.steps}")
+        check_integer("CANN", "n (N)", self.n, 3, 4096)
+        check_integer("CANN", "steps (L)", self.steps, 0, 10_000)
         for name in ("dt", "tau", "A", "a"):
-            value = getattr(self, name)
-            if not (value > 0 and math.isfinite(value)):
-                raise ValueError(f"CANN parameter {name} must be positive and finite, got {value}")
-        if not (self.k >= 0 and math.isfinite(self.k)):
-            raise ValueError(f"CANN parameter k must be >= 0 and finite, got {self.k}")
-        if self.recentre not in ("peak", "estimate", "none"):
-            raise ValueError(f"CANN recentre must be 'peak', 'estimate' or 'none', got {self.recentre!r}")
+            check_number("CANN", name, getattr(self, name), 0.0, low_open=True)
+        check_number("CANN", "k", self.k, 0.0)
+        check_choice("CANN", "recentre", self.recentre, ("peak", "estimate", "none"))
 
     def with_(self, **changes: object) -> CANNParams:
         return replace(self, **changes)

@@ -22,6 +22,7 @@ SUBCOMMANDS = [
     "htnn.commands.experiment",
     "htnn.commands.train",
     "htnn.commands.generate",
+    "htnn.commands.params",
 ]
 
 

@@ -8,11 +8,12 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
+
+from htnn.validation import check_choice, check_integer, check_number
 
 __all__ = [
     "FusionParams",
@@ -51,16 +52,12 @@ class FusionParams:
     motion_box: int = 19
 
     def __post_init__(self) -> None:
-        for name in ("nu_A", "nu_M", "nu_AM", "lam", "motion_sigma"):
-            v = getattr(self, name)
-            if not math.isfinite(v):
-                raise ValueError(f"fusion parameter {name} must be finite, got {v}")
-        if not 0.0 <= self.lam <= 1.0:
-            raise ValueError(f"fusion weight lambda must lie in [0, 1], got {self.lam}")
-        if self.motion_filter not in ("gaussian", "box"):
-            raise ValueError(f"motion_filter must be 'gaussian' or 'box', got {self.motion_filter!r}")
-        if self.motion_sigma < 0 or self.motion_box < 1:
-            raise ValueError("motion_sigma must be >= 0 and motion_box >= 1")
+        for name in ("nu_A", "nu_M", "nu_AM"):
+            check_number("fusion", name, getattr(self, name), 0.0)
+        check_number("fusion", "lambda", self.lam, 0.0, 1.0)
+        check_number("fusion", "motion_sigma", self.motion_sigma, 0.0, 100.0)
+        check_choice("fusion", "motion_filter", self.motion_filter, ("gaussian", "box"))
+        check_integer("fusion", "motion_box", self.motion_box, 1, 999)
 
     def with_(self, **changes: object) -> FusionParams:
         return replace(self, **changes)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+from htnn.validation import check_bool, check_integer, check_number
+
 __all__ = ["AdaptiveParams"]
 
 
@@ -75,43 +77,23 @@ class AdaptiveParams:
     arbitration_horizon: int = 15
 
     def __post_init__(self) -> None:
-        for name in (
-            "memory", "warmup_lam", "d_floor", "sidelobe_widths", "align_min_response", "align_min_shift",
-            "velocity_memory", "jump_ratio", "lag_tolerance", "arbitration_threshold",
-        ):  # fmt: skip
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"adaptive parameter {name} must be a finite number, got {value!r}")
-        for name in ("warmup", "align_max_side", "steps_max", "arbitration_horizon"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int):
-                raise ValueError(f"adaptive parameter {name} must be an integer, got {value!r}")
-        if not self.memory >= 1.0 or not self.velocity_memory >= 1.0:
-            raise ValueError(
-                f"memory and velocity_memory must be >= 1 frame, got {self.memory}, {self.velocity_memory}"
-            )
-        if not 0.0 <= self.warmup_lam <= 1.0:
-            raise ValueError(f"warmup_lam must lie in [0, 1], got {self.warmup_lam}")
-        if self.warmup < 0 or self.align_max_side < 16 or self.d_floor <= 0:
-            raise ValueError(
-                f"need warmup >= 0, align_max_side >= 16 and d_floor > 0, got {self.warmup}, "
-                f"{self.align_max_side}, {self.d_floor}"
-            )
-        if not 1 <= self.steps_max <= 10_000 or not self.lag_tolerance > 0:
-            raise ValueError(
-                f"need 1 <= steps_max <= 10000 and lag_tolerance > 0, got {self.steps_max}, "
-                f"{self.lag_tolerance}"
-            )
-        if not self.arbitration_threshold > 0 or self.arbitration_horizon < 1:
-            raise ValueError(
-                "arbitration_threshold must be > 0 and arbitration_horizon >= 1, got "
-                f"{self.arbitration_threshold}, {self.arbitration_horizon}"
-            )
-        if not self.sidelobe_widths > 0 or self.align_min_shift < 0 or not self.jump_ratio > 0:
-            raise ValueError(
-                f"need sidelobe_widths > 0, align_min_shift >= 0 and jump_ratio > 0, got "
-                f"{self.sidelobe_widths}, {self.align_min_shift}, {self.jump_ratio}"
-            )
+        switches = ("adapt_lambda", "confidence", "align_motion", "camera_transport", "velocity_transport")
+        for name in (*switches, "redetect", "adapt_steps", "arbitrate"):
+            check_bool("adaptive", name, getattr(self, name))
+        check_number("adaptive", "memory", self.memory, 1.0, 1e6)
+        check_integer("adaptive", "warmup", self.warmup, 0, 10_000)
+        check_number("adaptive", "warmup_lam", self.warmup_lam, 0.0, 1.0)
+        check_number("adaptive", "d_floor", self.d_floor, 0.0, low_open=True)
+        check_number("adaptive", "sidelobe_widths", self.sidelobe_widths, 0.0, 100.0, low_open=True)
+        check_integer("adaptive", "align_max_side", self.align_max_side, 16, 8192)
+        check_number("adaptive", "align_min_response", self.align_min_response, 0.0, 1.0)
+        check_number("adaptive", "align_min_shift", self.align_min_shift, 0.0)
+        check_number("adaptive", "velocity_memory", self.velocity_memory, 1.0, 1e6)
+        check_number("adaptive", "jump_ratio", self.jump_ratio, 0.0, low_open=True)
+        check_integer("adaptive", "steps_max", self.steps_max, 1, 10_000)
+        check_number("adaptive", "lag_tolerance", self.lag_tolerance, 0.0, low_open=True)
+        check_number("adaptive", "arbitration_threshold", self.arbitration_threshold, 0.0, low_open=True)
+        check_integer("adaptive", "arbitration_horizon", self.arbitration_horizon, 1, 100_000)
 
     def with_(self, **changes: object) -> AdaptiveParams:
         return replace(self, **changes)

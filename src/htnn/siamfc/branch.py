@@ -22,6 +22,7 @@ from htnn.boxes import box_from_centre, centre_from_box
 from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.siamfc.network import SiamNet, resolve_precision
+from htnn.validation import check_integer, check_number
 
 __all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
 
@@ -63,10 +64,21 @@ class SiamFCParams:
     precision: str = "auto"
 
     def __post_init__(self) -> None:
-        if self.scale_num < 1 or self.scale_num % 2 == 0:
-            raise ValueError(f"scale_num must be odd and >= 1, got {self.scale_num}")
-        if self.response_up < 1:
-            raise ValueError(f"response_up must be >= 1, got {self.response_up}")
+        check_integer("SiamFC", "exemplar_sz", self.exemplar_sz, 15, 1023)
+        check_integer("SiamFC", "instance_sz", self.instance_sz, self.exemplar_sz, 2047)
+        check_number("SiamFC", "context", self.context, 0.0, 10.0)
+        check_integer("SiamFC", "scale_num", self.scale_num, 1, 15)
+        if self.scale_num % 2 == 0:
+            raise ValueError(f"SiamFC parameter scale_num must be odd, got {self.scale_num}")
+        check_number("SiamFC", "scale_step", self.scale_step, 1.0, 2.0)
+        check_number("SiamFC", "scale_penalty", self.scale_penalty, 0.0, 1.0, low_open=True)
+        check_number("SiamFC", "scale_lr", self.scale_lr, 0.0, 1.0)
+        check_number("SiamFC", "window_influence", self.window_influence, 0.0, 1.0)
+        check_integer("SiamFC", "response_sz", self.response_sz, 1, 255)
+        check_integer("SiamFC", "response_up", self.response_up, 1, 32)
+        check_integer("SiamFC", "total_stride", self.total_stride, 1, 64)
+        if not isinstance(self.precision, str):
+            raise ValueError(f"SiamFC parameter precision must be a name, got {self.precision!r}")
         object.__setattr__(self, "precision", resolve_precision(self.precision))
 
     @property

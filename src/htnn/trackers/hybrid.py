@@ -37,6 +37,7 @@ from htnn.fusion import (
 from htnn.images import as_rgb, to_gray
 from htnn.siamfc.branch import SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
+from htnn.validation import check_integer
 
 if TYPE_CHECKING:
     from htnn.adaptive.params import AdaptiveParams
@@ -77,8 +78,7 @@ class HybridConfig:
             raise ValueError(f"decode must be one of {DECODES}, got {self.decode!r}")
         if self.decode != "ann" and self.drive == "none":
             raise ValueError("decoding from the CANN needs a drive")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ValueError(f"seed must be an integer, got {self.seed!r}")
+        check_integer("", "seed", self.seed, 0, 2**63 - 1)
         if self.cann.n != self.siamfc.grid:
             object.__setattr__(self, "cann", dataclasses.replace(self.cann, n=self.siamfc.grid))
 
@@ -127,6 +127,7 @@ class FrameDiagnostics:
     pos_final: tuple[int, int]
     box: np.ndarray
     lam: float | None = None
+    score_ann: float | None = None  # the raw response R at the ANN's peak
 
 
 def _f32(a: np.ndarray | None) -> np.ndarray | None:
@@ -254,4 +255,5 @@ class HybridTracker(Tracker):
             pos_final=tuple(f.loc),
             box=box.copy(),
             lam=f.lam,
+            score_ann=float(f.ann.R[f.pos_ann]),
         )

@@ -1,0 +1,81 @@
+"""Calibrate the score model of htnn_adaptive's sequential test (``htnn.adaptive.comparison.SCORE_LLR``).
+
+Runs ANN^SiamFC over every sequence of a generated split, records each frame's raw peak score and the
+IoU of its box with the ground truth, and prints the per-bin log-likelihood ratio
+log p(r | IoU >= 0.5) / p(r | IoU = 0) of the score fraction r (the score against the first tracked
+frame's). The frames are cached as JSON lines, so a second call only recomputes the table.
+
+    htnn generate --out /tmp/gen_val200 --split val --sequences 200 --frames 50 --seed 3
+    python tools/calibrate_scores.py --root /tmp/gen_val200 --subset val \\
+        --weights ../shared/weights/siamfc_original/siamfc_alexnet_original.pth --cache /tmp/calib_val.jsonl
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from htnn.adaptive.comparison import SCORE_LLR_EDGES, score_log_likelihood_ratio_table
+from htnn.datasets.registry import load_dataset
+from htnn.evaluation.metrics import iou as box_iou
+
+_ARGS: argparse.Namespace | None = None
+_TRACKER = None
+
+
+def _track(name: str) -> tuple[str, list[tuple[float, float | None]]]:
+    """One sequence's (raw peak score, IoU with the ground truth or None where it is absent) per frame."""
+    import torch
+
+    from htnn.trackers.registry import build_tracker
+
+    global _TRACKER
+    if _TRACKER is None:
+        torch.set_num_threads(1)
+        _TRACKER = build_tracker("siamfc", weights=_ARGS.weights, record=True)
+    seq = load_dataset("got10k", _ARGS.root, subset=_ARGS.subset)[name]
+    _TRACKER.init(seq.frame(0), seq.boxes[0])
+    rows = []
+    for i in range(1, len(seq)):
+        box = _TRACKER.update(seq.frame(i))
+        truth = seq.boxes[i]
+        iou = float(box_iou(box[None], truth[None])[0]) if np.isfinite(truth).all() else None
+        rows.append((_TRACKER.diagnostics[-1].score_ann, iou))
+    return name, rows
+
+
+def main() -> None:
+    global _ARGS
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--root", required=True, help="a generated benchmark (htnn generate)")
+    parser.add_argument("--subset", default="val", help="its split: train, val or test")
+    parser.add_argument("--weights", required=True, help="the SiamFC checkpoint")
+    parser.add_argument("--cache", required=True, type=Path, help="JSON-lines cache of the tracked frames")
+    parser.add_argument("--workers", type=int, default=2, help="processes")
+    _ARGS = parser.parse_args()
+    if not _ARGS.cache.exists():
+        names = load_dataset("got10k", _ARGS.root, subset=_ARGS.subset).names
+        with mp.get_context("fork").Pool(_ARGS.workers) as pool, _ARGS.cache.open("w") as f:
+            for result in tqdm(pool.imap_unordered(_track, names), total=len(names), desc="siamfc"):
+                f.write(json.dumps(result) + "\n")
+    on, off = [], []
+    for line in _ARGS.cache.read_text().splitlines():
+        _, rows = json.loads(line)
+        first = rows[0][0]
+        for score, iou in rows:
+            if iou is None or 0.0 < iou < 0.5:
+                continue  # unlabelled, or partly on the target: neither sample
+            (on if iou >= 0.5 else off).append(score / first)
+    table = score_log_likelihood_ratio_table(np.array(on), np.array(off))
+    print(f"{len(on)} frames with IoU >= 0.5, {len(off)} with IoU 0")
+    print("SCORE_LLR_EDGES =", SCORE_LLR_EDGES)
+    print("SCORE_LLR =", tuple(round(float(v), 2) for v in table))
+
+
+if __name__ == "__main__":
+    main()
