@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import cv2
@@ -39,7 +40,7 @@ def random_weights(tmp_path: Path) -> Path:
 def test_track_plain_folder_with_box_writes_one_line_per_frame(tmp_path: Path, random_weights: Path) -> None:
     folder = _sequence_folder(tmp_path)
     out = tmp_path / "boxes.txt"
-    viz = tmp_path / "viz.mp4"
+    viz = tmp_path / "viz.webm"
     rc = main(
         [
             "track",
@@ -64,7 +65,14 @@ def test_track_plain_folder_with_box_writes_one_line_per_frame(tmp_path: Path, r
     assert rows.shape == (5, 4)
     assert np.allclose(rows[0], [41, 31, 20, 20])
     cap = cv2.VideoCapture(str(viz))
-    assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
+    count = 0
+    while cap.read()[0]:
+        count += 1
+    assert count == 5
+    info = json.loads((tmp_path / "boxes.run.json").read_text())
+    assert info["tracker"] == "htnn" and info["frames"] == 5 and info["precision"] == "fp32"
+    assert info["weights"] == str(random_weights) and info["video"] == str(viz)
+    assert not list(tmp_path.glob(".*tmp*"))  # no temporary file left
 
 
 def test_track_video_file(tmp_path: Path, random_weights: Path) -> None:
@@ -110,25 +118,24 @@ def test_track_bad_input_exits_with_message(
     tmp_path: Path, random_weights: Path, capsys: pytest.CaptureFixture, extra: list[str], message: str
 ) -> None:
     folder = _sequence_folder(tmp_path, 2)
-    rc = main(
-        [
-            "track",
-            "--weights",
-            str(random_weights),
-            "--sequence",
-            str(folder),
-            "--out",
-            str(tmp_path / "o.txt"),
-            *extra,
-        ]
-    )
+    argv = [
+        "track",
+        "--weights",
+        str(random_weights),
+        "--sequence",
+        str(folder),
+        "--out",
+        str(tmp_path / "o.txt"),
+    ]
+    try:
+        rc = main([*argv, *extra])
+    except SystemExit as exc:  # a malformed --box is argparse's usage error
+        rc = exc.code
     assert rc == 2
     assert message in capsys.readouterr().err
 
 
-def test_track_missing_weights_and_corrupt_frame(
-    tmp_path: Path, random_weights: Path, capsys: pytest.CaptureFixture
-) -> None:
+def test_track_missing_weights_is_named(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     folder = _sequence_folder(tmp_path, 3)
     rc = main(
         [
@@ -144,25 +151,7 @@ def test_track_missing_weights_and_corrupt_frame(
         ]
     )
     assert rc == 2 and "nope.pth" in capsys.readouterr().err
-    (folder / "00002.png").write_bytes(b"garbage")
-    rc = main(
-        [
-            "track",
-            "--weights",
-            str(random_weights),
-            "--sequence",
-            str(folder),
-            "--box",
-            "41,31,20,20",
-            "--out",
-            str(tmp_path / "o.txt"),
-            "--set",
-            "precision=fp32",
-        ]
-    )
-    err = capsys.readouterr().err
-    assert rc == 2 and "00002.png" in err
-    assert not (tmp_path / "o.txt").exists()  # no half-written result under the final name
+    assert not (tmp_path / "o.txt").exists()  # no result file from a failed run
 
 
 @needs_weights
@@ -190,3 +179,91 @@ def test_track_otb_sequence_takes_annotation_box(tmp_path: Path, original_weight
     rows = np.loadtxt(out, delimiter=",")
     assert rows.shape == (15, 4)
     assert np.allclose(rows[0], [205, 151, 17, 50])  # groundtruth_rect.txt's first line
+
+
+def _track_cli(tmp_path: Path, weights: Path | None, *extra: str) -> int:
+    folder = tmp_path / "seq" if (tmp_path / "seq").is_dir() else _sequence_folder(tmp_path, 4)
+    args = ["track", "--sequence", str(folder), "--out", str(tmp_path / "o.txt"), "--set", "precision=fp32"]
+    if weights is not None:
+        args += ["--weights", str(weights)]
+    return main([*args, *extra])
+
+
+def test_track_says_what_ran_and_names_bundled_weights(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    """Without --weights the bundled checkpoint runs, and the start line says so with its caution."""
+    assert _track_cli(tmp_path, None, "--tracker", "siamfc", "--box", "41,31,20,20") == 0
+    err = capsys.readouterr().err
+    assert "bundled: siamfc_htnn.pth" in err and "generated data" in err and "precision fp32" in err
+    info = json.loads((tmp_path / "o.run.json").read_text())
+    assert info["weights"].startswith("bundled: siamfc_htnn.pth") and info["fps"] > 0
+
+
+def test_a_corrupt_frame_mid_sequence_is_skipped_with_its_name(
+    tmp_path: Path, random_weights: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """The documented policy: the frame is skipped with a warning naming it, its line repeats the last
+    box, and the run's JSON lists it; a corrupt first frame stops the run, naming the file."""
+    folder = _sequence_folder(tmp_path, 4)
+    (folder / "00003.png").write_bytes(b"not an image")
+    with pytest.warns(UserWarning, match="00003.png"):
+        assert _track_cli(tmp_path, random_weights, "--tracker", "siamfc", "--box", "41,31,20,20") == 0
+    rows = np.loadtxt(tmp_path / "o.txt", delimiter=",")
+    assert rows.shape == (4, 4) and np.array_equal(rows[2], rows[1])
+    assert json.loads((tmp_path / "o.run.json").read_text())["skipped_frames"][0].endswith("00003.png")
+    (folder / "00001.png").write_bytes(b"")
+    assert _track_cli(tmp_path, random_weights, "--box", "41,31,20,20") == 2
+    assert "00001.png" in capsys.readouterr().err
+
+
+def test_frames_that_change_size_stop_the_run_naming_the_frame(
+    tmp_path: Path, random_weights: Path, capsys: pytest.CaptureFixture
+) -> None:
+    folder = _sequence_folder(tmp_path, 4)
+    cv2.imwrite(str(folder / "00003.png"), np.zeros((60, 80, 3), np.uint8))
+    assert _track_cli(tmp_path, random_weights, "--box", "41,31,20,20") == 2
+    err = capsys.readouterr().err
+    assert "00003.png is 80x60" in err and "120x90" in err
+    assert not (tmp_path / "o.txt").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--box", "1,1,1e9,1e9"], "more than four times"),
+        (["--box", "10,10,0.001,5"], "at least one pixel"),
+        (["--box", "inf,1,5,5"], "NaN or infinite"),
+        (["--box=-50,-50,20,20"], "entirely outside"),
+        (["--box", "121,10,5,5"], "entirely outside"),
+        (["--max-frames", "-1"], "at least 1 frame"),
+        (["--set", "lambda=abc"], "lambda must be a number"),
+        (["--set", "window_influence=nan"], "window_influence must be finite"),
+        (["--tracker", "nope"], "invalid choice"),
+    ],
+)
+def test_track_refuses_bad_values_with_one_line(
+    tmp_path: Path, random_weights: Path, capsys: pytest.CaptureFixture, extra: list[str], message: str
+) -> None:
+    """Each bad value is refused with exit code 2 and a line naming it (argparse's own usage errors
+    included), never a traceback."""
+    box = [] if any(a.startswith("--box") for a in extra) else ["--box", "41,31,20,20"]
+    try:
+        rc = _track_cli(tmp_path, random_weights, *box, *extra)
+    except SystemExit as exc:  # argparse's usage error
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_a_text_file_as_weights_is_named_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    bad = tmp_path / "weights.txt"
+    bad.write_text("not a checkpoint\n")
+    assert _track_cli(tmp_path, bad, "--box", "41,31,20,20") == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("htnn track: error:") and "weights.txt" in err[-1]
+    assert "Traceback" not in "\n".join(err)
+
+
+def test_the_baselines_run_with_their_bundled_checkpoints(tmp_path: Path) -> None:
+    for name in ("flynet", "hstnn"):
+        assert _track_cli(tmp_path, None, "--tracker", name, "--box", "41,31,20,20") == 0

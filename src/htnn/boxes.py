@@ -32,10 +32,15 @@ def validate_box(
         raise BoxError(f"{where}: contains NaN or infinite values: {b.tolist()}")
     if b[2] <= 0 or b[3] <= 0:
         raise BoxError(f"{where}: width and height must be positive, got w={b[2]:g}, h={b[3]:g}")
+    if b[2] < 1 or b[3] < 1:
+        raise BoxError(f"{where}: width and height must be at least one pixel, got w={b[2]:g}, h={b[3]:g}")
     if image_shape is not None:
         h, w = image_shape[:2]
-        if b[0] >= w or b[1] >= h or b[0] + b[2] <= 0 or b[1] + b[3] <= 0:
+        # pixel j (1-based) covers [j, j + 1): the image is [1, w + 1) x [1, h + 1)
+        if b[0] >= w + 1 or b[1] >= h + 1 or b[0] + b[2] <= 1 or b[1] + b[3] <= 1:
             raise BoxError(f"{where}: {b.tolist()} lies entirely outside the {w}x{h} image")
+        if b[2] > 4 * w or b[3] > 4 * h:
+            raise BoxError(f"{where}: {b[2]:g}x{b[3]:g} is more than four times the {w}x{h} image")
     return b
 
 

@@ -37,22 +37,23 @@ def default_cache() -> Path:
     return Path(os.environ.get("HTNN_CACHE", Path.home() / ".cache" / "htnn"))
 
 
-def _annotated_video(weights: str, seq: Any, path: Path, fps: float) -> None:
+def _annotated_video(weights: str, seq: Any, path: Path, fps: float) -> Path | None:
+    """HTNN's track of ``seq`` with its maps as a video; returns the path written (see :mod:`htnn.viz`)."""
     from htnn.trackers.registry import build_tracker
     from htnn.viz import VideoAnnotator
 
     tracker = build_tracker("htnn", weights=weights, record=True)
-    video = VideoAnnotator(path, fps=fps)
-    for i in range(len(seq)):
-        image = seq.frame(i)
-        if i == 0:
-            tracker.init(image, seq.boxes[0])
-            box, diag = seq.boxes[0], None
-        else:
-            box = tracker.update(image)
-            diag = tracker.diagnostics.pop() if tracker.diagnostics else None
-        video.write(image, box, seq.boxes[i], diag, frame=i + 1)
-    video.close()
+    with VideoAnnotator(path, fps=fps, title="htnn") as video:
+        for i in range(len(seq)):
+            image = seq.frame(i)
+            if i == 0:
+                tracker.init(image, seq.boxes[0])
+                box, diag = seq.boxes[0], None
+            else:
+                box = tracker.update(image)
+                diag = tracker.diagnostics.pop() if tracker.diagnostics else None
+            video.write(image, box, seq.boxes[i], diag, frame=i + 1)
+    return video.path
 
 
 def _curve_plots(ctx: Any, roles: tuple[str, ...], out: Path) -> list[Path]:
@@ -162,7 +163,7 @@ def run_demo(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seq = seqs[name]
-    video = out / f"htnn_{name}.mp4"
+    video = out / f"htnn_{name}.webm"
     print(f"[4/4] annotated video of {name}")
     _annotated_video(str(weights), seq, video, fps=10.0)
 
@@ -176,6 +177,10 @@ def run_demo(
     seconds = time.perf_counter() - start
     print(f"\nwrote everything under {out.resolve()} ({seconds:.0f} s):")
     for p in sorted(out.rglob("*")):
-        if p.is_file() and "cache" not in p.parts and p.suffix in (".png", ".md", ".csv", ".mp4", ".json"):
+        if (
+            p.is_file()
+            and "cache" not in p.parts
+            and p.suffix in (".png", ".md", ".csv", ".webm", ".mp4", ".json")
+        ):
             print(f"  {p.relative_to(out)}")
     return {"out": str(out), "overall": overall.data, "seconds": seconds, "video": str(video)}

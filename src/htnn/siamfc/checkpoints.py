@@ -103,8 +103,9 @@ def load_siamfc(
     try:
         obj = torch.load(p, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises many types for corrupt files
+        first_line = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         raise CheckpointError(
-            f"{p}: cannot be read as a PyTorch checkpoint ({type(exc).__name__}: {exc})"
+            f"{p}: not a PyTorch checkpoint of tensors ({type(exc).__name__}: {first_line[:120]})"
         ) from exc
     state = _extract_state_dict(obj, p)
     side = read_head_sidecar(p)

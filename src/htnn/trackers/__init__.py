@@ -1,18 +1,35 @@
-"""Trackers: the got10k-style interface, the HTNN family pipeline and the registry."""
+"""Trackers: the got10k-style interface, the HTNN family's pipeline and the registry.
 
-from htnn.trackers.base import BoxError, Tracker, validate_box
-from htnn.trackers.hybrid import HybridConfig, HybridTracker
-from htnn.trackers.registry import TRACKERS, VARIANTS, build_tracker, make_config, register
+The names below are imported on first use, so ``import htnn.trackers`` (and the command line's help)
+does not load torch.
+"""
 
-__all__ = [
-    "Tracker",
-    "BoxError",
-    "validate_box",
-    "HybridConfig",
-    "HybridTracker",
-    "TRACKERS",
-    "VARIANTS",
-    "build_tracker",
-    "make_config",
-    "register",
-]
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+_EXPORTS = {
+    "Tracker": "htnn.trackers.base",
+    "BoxError": "htnn.boxes",
+    "validate_box": "htnn.boxes",
+    "HybridConfig": "htnn.trackers.hybrid",
+    "HybridTracker": "htnn.trackers.hybrid",
+    "TRACKERS": "htnn.trackers.registry",
+    "VARIANTS": "htnn.trackers.names",
+    "build_tracker": "htnn.trackers.registry",
+    "make_config": "htnn.trackers.registry",
+    "register": "htnn.trackers.registry",
+}
+
+__all__ = list(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'htnn.trackers' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -160,6 +160,7 @@ class HybridTracker(Tracker):
         torch.manual_seed(self.config.seed)
         self.branch.init(image, box)
         self.frame_index = 0
+        self.frame_shape = image.shape[:2]
         self.prev_gray = to_gray(image) if self.config.uses_motion else None
         self.U = self.cann.bump(1).numpy() if self.cann is not None else None
         self.diagnostics = []
@@ -169,6 +170,12 @@ class HybridTracker(Tracker):
         estimation-fusion and decoding, then recentring and the scale update."""
         image = as_rgb(image)
         self.frame_index += 1
+        if image.shape[:2] != self.frame_shape:
+            h, w = self.frame_shape
+            raise ValueError(
+                f"frame {self.frame_index} is {image.shape[1]}x{image.shape[0]}, the first frame was "
+                f"{w}x{h}: a sequence's frames must keep one size"
+            )
         ann = self.branch.respond(image)
         f = self.frame_type(ann=ann, pos_ann=argmax2d(ann.S_A))
         self._observe_ann(image, f)

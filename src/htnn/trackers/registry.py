@@ -9,7 +9,6 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import Any
 
 from htnn.adaptive.params import AdaptiveParams
@@ -18,6 +17,8 @@ from htnn.fusion import FusionParams
 from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker
 from htnn.trackers.hybrid import HybridConfig, HybridTracker
+from htnn.trackers.names import ADAPTIVE_VARIANTS, VARIANTS
+from htnn.weights import WeightsError, resolve_weights
 
 __all__ = [
     "TRACKERS",
@@ -32,33 +33,11 @@ __all__ = [
     "ADAPTIVE_VARIANTS",
     "resolved_parameters",
     "parameter_default",
+    "describe_run",
 ]
-
-#: The HTNN family: name -> (CANN drive, decoded map), the paper's ablation.
-VARIANTS: dict[str, tuple[str, str]] = {
-    "htnn": ("fused", "fused"),
-    "siamfc": ("none", "ann"),
-    "cann_m": ("motion", "cann"),
-    "cann_dh": ("ann", "cann"),
-    "htnn_rep_only": ("fused", "cann"),
-    "htnn_est_only": ("ann", "fused"),
-    "htnn_adaptive": ("fused", "fused"),
-}
-
-#: Variants built with adaptive fusion (:mod:`htnn.adaptive`); every other variant keeps the paper's
-#: fixed parameters.
-ADAPTIVE_VARIANTS = frozenset({"htnn_adaptive"})
 
 #: The paper's symbols -> our field names.
 PARAMETER_ALIASES = {"tau_c": "tau", "L": "steps", "lambda": "lam", "lambda_": "lam"}
-
-#: Environment variable naming default weights when --weights is not given.
-WEIGHTS_ENV = "HTNN_WEIGHTS"
-
-
-class WeightsError(FileNotFoundError):
-    """No usable weights file was given or found."""
-
 
 Factory = Callable[..., Tracker]
 TRACKERS: dict[str, Factory] = {}
@@ -153,23 +132,6 @@ def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] 
     return None
 
 
-def resolve_weights(weights: str | os.PathLike | None) -> Path:
-    """The weights file to use: the argument, else $HTNN_WEIGHTS, else the bundled checkpoint."""
-    if weights is None:
-        weights = os.environ.get(WEIGHTS_ENV)
-    if weights is None:
-        bundled = Path(__file__).resolve().parents[1] / "assets" / "siamfc_htnn.pth"
-        if bundled.is_file():
-            return bundled
-        raise WeightsError(
-            "no SiamFC weights: pass --weights FILE.pth (siamfc-pytorch layout) or set $HTNN_WEIGHTS"
-        )
-    p = Path(weights)
-    if not p.is_file():
-        raise WeightsError(f"weights file not found: {p}")
-    return p
-
-
 def _hybrid_factory(variant: str) -> Factory:
     def factory(
         weights: str | os.PathLike | None = None,
@@ -208,21 +170,43 @@ def _register_baselines() -> None:
     """FlyNet and HSTNN (paper appendix); their modules are imported only when a tracker is built."""
 
     def flynet(weights: str | os.PathLike | None = None, **params: Any) -> Tracker:
-        """The FlyNet baseline; ``weights`` is the FlyNet checkpoint (``htnn train flynet``)."""
+        """The FlyNet baseline; ``weights`` is the FlyNet checkpoint (``htnn train flynet``; default: the
+        bundled one)."""
         from htnn.trackers.flynet import build_flynet_tracker
 
-        return build_flynet_tracker(weights=weights, **params)
+        return build_flynet_tracker(weights=resolve_weights(weights, "flynet"), **params)
 
     def hstnn(
         weights: str | os.PathLike | None = None, head: str | os.PathLike | None = None, **params: Any
     ) -> Tracker:
-        """The HSTNN baseline; ``weights`` the SiamFC checkpoint, ``head`` the HSTNN head checkpoint."""
+        """The HSTNN baseline; ``weights`` the SiamFC checkpoint, ``head`` the HSTNN head checkpoint
+        (default: the bundled head, trained on the bundled SiamFC)."""
         from htnn.trackers.hstnn import build_hstnn_tracker
 
-        return build_hstnn_tracker(weights=weights, head=head, **params)
+        return build_hstnn_tracker(weights=weights, head=resolve_weights(head, "hstnn_head"), **params)
 
     register("flynet", flynet)
     register("hstnn", hstnn)
 
 
 _register_baselines()
+
+
+def describe_run(tracker: Tracker, name: str, weights: str | os.PathLike | None) -> dict[str, Any]:
+    """What a built tracker runs with, for the record of a run: name, weights (path, or the bundled
+    checkpoint with its caution), arithmetic and device."""
+    from htnn.weights import describe_weights
+
+    config = getattr(tracker, "config", None)
+    siamfc = getattr(config, "siamfc", None) or getattr(tracker, "params", None)
+    precision = getattr(siamfc, "precision", None)
+    if precision is None:
+        branch = getattr(tracker, "branch", None)
+        precision = getattr(getattr(branch, "params", None), "precision", "fp32")
+    role = "flynet" if name == "flynet" else "siamfc"
+    return {
+        "tracker": name,
+        "weights": describe_weights(resolve_weights(weights, role)),
+        "precision": precision,
+        "device": "cpu",
+    }
