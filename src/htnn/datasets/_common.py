@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import warnings
 from collections.abc import Iterable, Iterator
@@ -88,11 +89,15 @@ def read_flags(path: Path, what: str = "flag") -> np.ndarray:
     for lineno, line in enumerate(text.splitlines(), start=1):
         for token in (t for t in _SPLIT.split(line.strip()) if t):
             try:
-                values.append(int(float(token)))
+                value = float(token)
             except ValueError:
+                value = math.nan
+            if not (math.isfinite(value) and value.is_integer() and abs(value) < 2**62):
                 raise LayoutError(
-                    f"{path}, line {lineno}: malformed {what} value {token!r} in line {line.strip()!r}"
-                ) from None
+                    f"{path}, line {lineno}: malformed {what} value {token!r} in line {line.strip()!r} "
+                    "(expected an integer)"
+                )
+            values.append(int(value))
     return np.asarray(values, dtype=np.int64)
 
 

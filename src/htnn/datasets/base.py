@@ -10,6 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from htnn.images import to_uint8
+
 __all__ = ["Sequence", "FrameError", "LayoutError", "read_frame"]
 
 
@@ -31,7 +33,10 @@ def read_frame(path: str | Path) -> np.ndarray:
     if image is None:
         raise FrameError(f"frame cannot be decoded (corrupt or not an image): {p}")
     if image.dtype != np.uint8:
-        image = cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+        try:  # 16-bit or float images: a fixed scale to 8 bits, the same for every frame
+            image = to_uint8(image)
+        except ValueError as exc:
+            raise FrameError(f"frame cannot be converted to 8 bits ({exc}): {p}") from None
     if image.ndim == 2:
         return cv2.cvtColor(image, cv2.COLOR_GRAY2RGB)
     if image.shape[2] == 4:

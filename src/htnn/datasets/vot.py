@@ -46,23 +46,32 @@ def polygon_to_box(polygons: np.ndarray, mode: str = "area") -> np.ndarray:
     if mode not in BOX_MODES:
         raise ValueError(f"unknown box mode {mode!r}; use one of {BOX_MODES}")
     poly = np.asarray(polygons, dtype=np.float64).reshape(-1, 8)
+    with np.errstate(all="ignore"):  # NaN or infinite corners give NaN boxes below
+        return _polygon_to_box(poly, mode)
+
+
+def _polygon_to_box(poly: np.ndarray, mode: str) -> np.ndarray:
     xs, ys = poly[:, 0::2], poly[:, 1::2]
     x1, x2 = xs.min(axis=1), xs.max(axis=1)
     y1, y2 = ys.min(axis=1), ys.max(axis=1)
     if mode == "minmax":
-        return np.column_stack([x1, y1, x2 - x1, y2 - y1])
+        out = np.column_stack([x1, y1, x2 - x1, y2 - y1])
+        out[~((out[:, 2] > 0) & (out[:, 3] > 0) & np.isfinite(out).all(axis=1))] = np.nan
+        return out
     cx, cy = xs.mean(axis=1), ys.mean(axis=1)
     a_poly = np.linalg.norm(poly[:, 0:2] - poly[:, 2:4], axis=1) * np.linalg.norm(
         poly[:, 2:4] - poly[:, 4:6], axis=1
     )
     a_box = (x2 - x1) * (y2 - y1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        s = np.sqrt(a_poly / a_box)
-    s = np.where(a_box > 0, s, 1.0)
+    s = np.sqrt(a_poly / a_box)
     pad = 1.0 if mode == "area" else 0.0
     w = s * (x2 - x1) + pad
     h = s * (y2 - y1) + pad
-    return np.column_stack([cx - w / 2, cy - h / 2, w, h])
+    out = np.column_stack([cx - w / 2, cy - h / 2, w, h])
+    # a polygon of zero area (all corners on one line or point: VOT's mark of an absent target) or with
+    # non-finite corners is no box: NaN, skipped by the metrics like any absent ground truth
+    out[~((a_box > 0) & (a_poly > 0) & np.isfinite(out).all(axis=1))] = np.nan
+    return out
 
 
 def box_to_polygon(boxes: np.ndarray) -> np.ndarray:
