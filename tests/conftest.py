@@ -26,3 +26,19 @@ def original_weights() -> Path:
     if not WEIGHTS.is_file():
         pytest.skip("../shared/weights not present (a fresh clone has no shared weights)")
     return WEIGHTS
+
+
+#: Where the pinned training digests below were recorded: the float kernels of other torch versions or CPU
+#: capabilities (AVX-512, AMX) round differently, so there a digest is not expected to match.
+DIGEST_PLATFORM = ("2.13.0", "AVX2")
+
+
+def check_pinned_digest(digest: str, expected: str) -> None:
+    """``digest`` (of weights trained with a fixed seed, one thread) equals the one recorded from the code
+    before training moved to ``htnn.training``; skips on a platform other than :data:`DIGEST_PLATFORM`."""
+    import torch
+
+    platform = (torch.__version__.split("+")[0], torch.backends.cpu.get_cpu_capability())
+    if platform != DIGEST_PLATFORM:
+        pytest.skip(f"training digests were recorded on torch {DIGEST_PLATFORM}, this is {platform}")
+    assert digest == expected

@@ -14,7 +14,6 @@ import torch
 
 from htnn.datasets.base import Sequence
 from htnn.siamfc.checkpoints import CheckpointError
-from htnn.siamfc.losses import logistic_labels
 from htnn.trackers.flynet import (
     FlyNet,
     FlyNetConfig,
@@ -27,13 +26,12 @@ from htnn.trackers.flynet import (
     save_flynet,
     winner_take_all,
 )
-from htnn.trackers.flynet_train import (
-    FlyNetPairTransform,
-    FlyNetTrainConfig,
-    shifted_logistic_labels,
-    train_flynet,
-)
 from htnn.trackers.registry import build_tracker
+from htnn.training.flynet import FlyNetPairTransform, FlyNetTrainConfig, train_flynet
+from htnn.training.losses import logistic_labels
+from htnn.training.scaffold import parameter_digest
+
+from conftest import check_pinned_digest
 
 
 def make_frames(n: int = 10, size: tuple[int, int] = (160, 200), seed: int = 0) -> tuple[list, np.ndarray]:
@@ -179,8 +177,7 @@ def test_loading_names_bad_keys(net: FlyNet, tmp_path: Path) -> None:
 
 
 def test_shifted_labels() -> None:
-    torch.testing.assert_close(shifted_logistic_labels(17, (0.0, 0.0)), logistic_labels(17))
-    lab = shifted_logistic_labels(17, (2.0, -3.0))
+    lab = logistic_labels(17, center=(2.0, -3.0))
     assert lab.sum() == 13
     ys, xs = np.nonzero(lab.numpy())
     assert (ys.mean(), xs.mean()) == (10.0, 5.0)
@@ -234,6 +231,10 @@ def test_training_lowers_the_loss_and_resumes(tmp_path: Path) -> None:
     )
     for k in a:
         torch.testing.assert_close(a[k], b[k], msg=k)
+    # bit for bit, and as the code before training had its own package
+    digest = parameter_digest(load_flynet(out / "flynet_last.pth"))
+    assert parameter_digest(load_flynet(part / "flynet_last.pth")) == digest
+    check_pinned_digest(digest, "5e73299a7415d0cbb355186f71ab860d52e1d60b9c0c866f723f6048c2c18d4f")
 
 
 def test_cli_train_flynet(tmp_path: Path) -> None:

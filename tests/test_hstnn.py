@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from htnn.datasets.base import Sequence
+from htnn.files import sha256_file
 from htnn.siamfc.checkpoints import CheckpointError
 from htnn.siamfc.network import SiamNet
 from htnn.trackers.hstnn import (
@@ -20,14 +21,16 @@ from htnn.trackers.hstnn import (
     HSTNNConfig,
     HSTNNHead,
     HSTNNTracker,
-    file_sha256,
     load_hstnn_head,
     minmax_normalise,
     save_hstnn_head,
     spike_fn,
 )
-from htnn.trackers.hstnn_train import HSTNNTrainConfig, gaussian_target, train_hstnn
 from htnn.trackers.registry import build_tracker
+from htnn.training.hstnn import HSTNNTrainConfig, gaussian_target, train_hstnn
+from htnn.training.scaffold import parameter_digest
+
+from conftest import check_pinned_digest
 
 REAL_WEIGHTS = Path("/work/shared/weights/siamfc_original/siamfc_alexnet_original.pth")
 # Small crops keep training cheap: 87 / 119 crops give 1 x 1 exemplar features, 5 x 5 responses, a
@@ -187,7 +190,7 @@ def test_head_checkpoint_round_trip(siamfc_file: Path, tmp_path: Path) -> None:
     path = save_hstnn_head(head, tmp_path / "h.pth", siamfc_file)
     back, meta = load_hstnn_head(path)
     assert back.config.hidden == 8
-    assert meta["siamfc"] == {"path": str(siamfc_file.resolve()), "sha256": file_sha256(siamfc_file)}
+    assert meta["siamfc"] == {"path": str(siamfc_file.resolve()), "sha256": sha256_file(siamfc_file)}
     for k, v in head.state_dict().items():
         torch.testing.assert_close(back.state_dict()[k], v)
     obj = torch.load(path, weights_only=True)
@@ -224,7 +227,7 @@ def test_training_lowers_the_loss_and_resumes(
     for name in ("hstnn_it5", "hstnn_it15", "hstnn_last"):
         assert (out / f"{name}.pth").is_file()
     _, meta = load_hstnn_head(out / "hstnn_last.pth")
-    assert meta["siamfc"]["sha256"] == file_sha256(siamfc_file) and meta["iteration"] == 15
+    assert meta["siamfc"]["sha256"] == sha256_file(siamfc_file) and meta["iteration"] == 15
     assert HSTNNTrainConfig.from_json((out / "config.json").read_text()).iterations == 15
     assert len((out / "log.csv").read_text().splitlines()) == 16
 
@@ -235,6 +238,10 @@ def test_training_lowers_the_loss_and_resumes(
     r2 = train_hstnn(HSTNNTrainConfig(out=str(part), iterations=15, resume=True, **common), sequences)
     assert (r2.start_iteration, r2.iteration) == (7, 15)
     np.testing.assert_allclose(r1.losses + r2.losses, full.losses, rtol=1e-4)
+    # bit for bit, and as the code before training had its own package
+    digest = parameter_digest(load_hstnn_head(out / "hstnn_last.pth")[0])
+    assert parameter_digest(load_hstnn_head(part / "hstnn_last.pth")[0]) == digest
+    check_pinned_digest(digest, "6bfe0ebad02b13db96bd663ad21df1b8f681eeefd508ef1a98a7416c3a74bb7b")
 
 
 def test_cli_train_hstnn(siamfc_file: Path, tmp_path: Path) -> None:

@@ -191,7 +191,7 @@ def test_bad_boxes_and_images_get_clear_errors(tmp_path: Path) -> None:
     gray = [im.mean(axis=2).astype(np.uint8) for im in images]  # grayscale frames are accepted
     out, _ = tracker.track(gray, boxes[0])
     assert np.isfinite(out).all()
-    from htnn.trackers.registry import WeightsError
+    from htnn.siamfc.checkpoints import WeightsError
 
     with pytest.raises(WeightsError, match="not found"):
         build_tracker("htnn", weights=tmp_path / "missing.pth")

@@ -12,10 +12,11 @@ import torch
 import torch.nn.functional as F
 
 from htnn.datasets.base import Sequence
-from htnn.siamfc.losses import BalancedLoss, balanced_bce_loss, balanced_weights, logistic_labels
-from htnn.siamfc.pairs import PairDataset, sample_pair, valid_frame_mask
-from htnn.siamfc.train import TrainConfig, lr_at_epoch
-from htnn.siamfc.transforms import SiamFCTrainTransform, box_center_yx, response_size
+from htnn.training.cli import config_from_args
+from htnn.training.config import SiamFCTrainConfig
+from htnn.training.losses import BalancedLoss, balanced_bce_loss, balanced_weights, logistic_labels
+from htnn.training.pairs import PairDataset, sample_pair, valid_frame_mask
+from htnn.training.transforms import SiamFCTrainTransform, box_center_yx, response_size
 
 # --- labels and loss -------------------------------------------------------------------------------
 
@@ -211,14 +212,14 @@ def test_target_stays_centred_with_augmentation(seed: int) -> None:
 
 
 def test_config_schedule_and_json() -> None:
-    cfg = TrainConfig()
+    cfg = SiamFCTrainConfig()
     assert (cfg.epochs, cfg.batch_size, cfg.momentum, cfg.weight_decay) == (50, 64, 0.9, 5e-4)
     assert math.isclose(cfg.gamma, (1e-5 / 1e-3) ** (1 / 50))
-    assert lr_at_epoch(cfg, 0) == 1e-3
-    assert math.isclose(lr_at_epoch(cfg, 50), 1e-5, rel_tol=1e-9)
-    assert TrainConfig.from_json(cfg.to_json()) == cfg
+    assert cfg.lr_at_epoch(0) == 1e-3
+    assert math.isclose(cfg.lr_at_epoch(50), 1e-5, rel_tol=1e-9)
+    assert SiamFCTrainConfig.from_json(cfg.to_json()) == cfg
     with pytest.raises(ValueError):
-        TrainConfig(search_size=240)
+        SiamFCTrainConfig(search_size=240)
 
 
 def test_train_subcommand_parses() -> None:
@@ -231,12 +232,11 @@ def test_train_subcommand_parses() -> None:
         "--lr-end 0.001 --max-iterations 7 --pairs-per-epoch 99 --bf16 --seed 5 --resume --init w.pth "
         "--workers 2".split()
     )
-    from htnn.siamfc.train import config_from_args
-
-    cfg = config_from_args(args)
+    cfg = config_from_args(SiamFCTrainConfig, args)
     assert (cfg.data, cfg.out, cfg.dataset, cfg.epochs, cfg.batch_size) == ("D", "O", "otb", 3, 16)
     assert (cfg.lr_start, cfg.lr_end, cfg.max_iterations, cfg.pairs_per_epoch) == (0.01, 0.001, 7, 99)
     assert cfg.bf16 and cfg.resume and cfg.seed == 5
     assert cfg.init_checkpoint == "w.pth" and cfg.num_workers == 2
-    assert not config_from_args(parser.parse_args("train siamfc --data D --out O --no-bf16".split())).bf16
+    args = parser.parse_args("train siamfc --data D --out O --no-bf16".split())
+    assert not config_from_args(SiamFCTrainConfig, args).bf16
     assert parser.parse_args(["train"]).func(None) == 2

@@ -18,7 +18,11 @@ import torch
 
 from htnn.siamfc.checkpoints import load_siamfc
 from htnn.siamfc.network import cpu_has_fast_bf16
-from htnn.siamfc.train import TrainConfig, parameter_digest, train
+from htnn.training.config import SiamFCTrainConfig
+from htnn.training.scaffold import parameter_digest
+from htnn.training.siamfc import train_siamfc
+
+from conftest import check_pinned_digest
 
 # Small crops keep the runs cheap: 127 / 159 crops give 5 x 5 responses, 95 / 127 crops too (2 x 2
 # exemplar features), at a third of the cost.
@@ -85,16 +89,17 @@ def _state(path: Path) -> dict[str, torch.Tensor]:
 def test_loss_falls_and_outputs(data: Path, tmp_path: Path) -> None:
     # lr 1e-2 (siamfc-pytorch's initial lr) so that 30 iterations make visible progress. bf16 only where the
     # CPU runs it natively: emulated (AVX2 only) these 30 iterations took 454 s against about 30 s.
-    cfg = TrainConfig(data=str(data), out=str(tmp_path / "run"), epochs=1, batch_size=8, pairs_per_epoch=240,
-                      lr_start=1e-2, lr_end=1e-3, bf16=cpu_has_fast_bf16(), seed=0, **FAST)  # fmt: skip
-    result = train(cfg)
+    cfg = SiamFCTrainConfig(data=str(data), out=str(tmp_path / "run"), epochs=1, batch_size=8,
+                            pairs_per_epoch=240, lr_start=1e-2, lr_end=1e-3, bf16=cpu_has_fast_bf16(), seed=0,
+                            **FAST)  # fmt: skip
+    result = train_siamfc(cfg)
     losses = np.array(result.losses)
     assert len(losses) == 30 and result.iteration == 30 and result.epoch == 1
     assert np.isfinite(losses).all()
     assert losses[-5:].mean() < 0.8 * losses[:5].mean(), losses.round(3)
 
     out = Path(cfg.out)
-    assert TrainConfig.from_json((out / "config.json").read_text()) == cfg
+    assert SiamFCTrainConfig.from_json((out / "config.json").read_text()) == cfg
     rows = _log_rows(out)
     assert [int(r["iteration"]) for r in rows] == list(range(1, 31))
     assert np.allclose([float(r["loss"]) for r in rows], losses, atol=1e-5)
@@ -104,7 +109,7 @@ def test_loss_falls_and_outputs(data: Path, tmp_path: Path) -> None:
         assert net.head.out_scale == 1e-3 and net.head.out_bias == 0.0
     keys = set(_state(out / "siamfc_e1.pth"))
     assert "backbone.conv1.0.weight" in keys and all(k.startswith("backbone.conv") for k in keys)
-    state = torch.load(out / "train_state.pt", map_location="cpu", weights_only=False)
+    state = torch.load(out / "train_state.pt", map_location="cpu", weights_only=True)
     assert (state["epoch"], state["batch"], state["iteration"]) == (1, 0, 30)
     assert {"optimizer", "scheduler", "rng", "model", "config"} <= set(state)
 
@@ -114,9 +119,9 @@ def test_bf16_training_step_matches_fp32(data: Path, tmp_path: Path) -> None:
     # is the same batch through the same initial weights; bf16 keeps about 3 significant digits.
     losses = {}
     for bf16 in (False, True):
-        cfg = TrainConfig(data=str(data), out=str(tmp_path / f"bf16_{bf16}"), epochs=1, batch_size=4,
-                          pairs_per_epoch=4, bf16=bf16, seed=3, **TINY)  # fmt: skip
-        losses[bf16] = train(cfg).losses
+        cfg = SiamFCTrainConfig(data=str(data), out=str(tmp_path / f"bf16_{bf16}"), epochs=1, batch_size=4,
+                                pairs_per_epoch=4, bf16=bf16, seed=3, **TINY)  # fmt: skip
+        losses[bf16] = train_siamfc(cfg).losses
     assert len(losses[True]) == len(losses[False]) == 1
     assert np.isfinite(losses[True]).all()
     assert abs(losses[True][0] - losses[False][0]) < 0.02 * abs(losses[False][0]), losses
@@ -125,20 +130,20 @@ def test_bf16_training_step_matches_fp32(data: Path, tmp_path: Path) -> None:
 def test_resume_reproduces_uninterrupted_run(data: Path, tmp_path: Path) -> None:
     common = dict(data=str(data), batch_size=4, pairs_per_epoch=8, lr_start=1e-2, lr_end=1e-4, seed=3, **TINY)
     # uninterrupted: 2 epochs x 2 iterations
-    full = train(TrainConfig(out=str(tmp_path / "full"), epochs=2, **common))
+    full = train_siamfc(SiamFCTrainConfig(out=str(tmp_path / "full"), epochs=2, **common))
     assert full.iteration == 4
     # interrupted: 1 epoch, then resumed with epochs=2 but stopped mid-epoch, then resumed to the end
     part = tmp_path / "part"
-    r1 = train(TrainConfig(out=str(part), epochs=1, **common))
+    r1 = train_siamfc(SiamFCTrainConfig(out=str(part), epochs=1, **common))
     assert (r1.epoch, r1.iteration) == (1, 2)
     with pytest.raises(FileExistsError):
-        train(TrainConfig(out=str(part), epochs=2, **common))
-    r2 = train(TrainConfig(out=str(part), epochs=2, max_iterations=3, resume=True, **common))
+        train_siamfc(SiamFCTrainConfig(out=str(part), epochs=2, **common))
+    r2 = train_siamfc(SiamFCTrainConfig(out=str(part), epochs=2, max_iterations=3, resume=True, **common))
     assert (r2.start_iteration, r2.iteration, r2.epoch) == (2, 3, 1)
-    st = torch.load(part / "train_state.pt", map_location="cpu", weights_only=False)
+    st = torch.load(part / "train_state.pt", map_location="cpu", weights_only=True)
     assert (st["epoch"], st["batch"], st["iteration"]) == (1, 1, 3)
     assert not (part / "siamfc_e2.pth").exists()
-    r3 = train(TrainConfig(out=str(part), epochs=2, resume=True, **common))
+    r3 = train_siamfc(SiamFCTrainConfig(out=str(part), epochs=2, resume=True, **common))
     assert (r3.start_iteration, r3.iteration, r3.epoch) == (3, 4, 2)
 
     np.testing.assert_allclose(r1.losses + r2.losses + r3.losses, full.losses, rtol=1e-6)
@@ -151,6 +156,11 @@ def test_resume_reproduces_uninterrupted_run(data: Path, tmp_path: Path) -> None
     # epoch 1 used lr_start, epoch 2 lr_start * gamma with gamma from the 2-epoch schedule
     lrs = [float(r["lr"]) for r in _log_rows(part)]
     assert lrs[:2] == [1e-2, 1e-2] and np.allclose(lrs[2:], 1e-3)
+    # bit for bit: the resumed run's final weights are the uninterrupted run's, and those of the code
+    # before training had its own package
+    digest = parameter_digest(load_siamfc(tmp_path / "full" / "siamfc_last.pth"))
+    assert parameter_digest(load_siamfc(part / "siamfc_last.pth")) == digest
+    check_pinned_digest(digest, "17591d2192345d194dc6b09f800f2cacb5b334898896036d4cd5c449136135ee")
 
 
 def test_cli_train_siamfc(data: Path, tmp_path: Path) -> None:
@@ -192,10 +202,10 @@ def test_ddp_two_cpu_processes_stay_in_sync(data: Path, tmp_path: Path) -> None:
     env = dict(os.environ, OMP_NUM_THREADS="1", GLOO_SOCKET_IFNAME="lo", PYTHONWARNINGS="ignore")
     cmd = [
         sys.executable, "-m", "torch.distributed.run", "--nproc_per_node", "2", "--master_addr", "127.0.0.1",
-        "--master_port", str(_free_port()), "-m", "htnn.siamfc.train", "--data", str(data), "--out", str(out),
-        "--epochs", "1", "--batch-size", "4", "--pairs-per-epoch", "16", "--max-iterations", "2",
-        "--exemplar-size", "95", "--search-size", "127", "--device", "cpu", "--no-progress", "--seed", "2",
-        "--param-digest-dir", str(digests),
+        "--master_port", str(_free_port()), "-m", "htnn.training.siamfc", "--data", str(data),
+        "--out", str(out), "--epochs", "1", "--batch-size", "4", "--pairs-per-epoch", "16",
+        "--max-iterations", "2", "--exemplar-size", "95", "--search-size", "127", "--device", "cpu",
+        "--no-progress", "--seed", "2", "--param-digest-dir", str(digests),
     ]  # fmt: skip
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=240)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
@@ -207,14 +217,14 @@ def test_ddp_two_cpu_processes_stay_in_sync(data: Path, tmp_path: Path) -> None:
     assert [int(r["iteration"]) for r in rows] == [1, 2]
     assert parameter_digest(load_siamfc(out / "siamfc_last.pth")) == digest
     # the weights moved away from the seed's initialisation
-    init = train(TrainConfig(data=str(data), out=str(tmp_path / "init"), batch_size=4, pairs_per_epoch=4,
-                             max_iterations=0, seed=2, **TINY))  # fmt: skip
+    init = train_siamfc(SiamFCTrainConfig(data=str(data), out=str(tmp_path / "init"), batch_size=4,
+                                          pairs_per_epoch=4, max_iterations=0, seed=2, **TINY))  # fmt: skip
     assert init.iteration == 0
     assert parameter_digest(load_siamfc(tmp_path / "init" / "siamfc_last.pth")) != digest
 
 
 def test_registry_and_fallback_reader_agree(data: Path) -> None:
-    from htnn.siamfc.train import _got10k_fallback, load_sequences
+    from htnn.training.sequences import _got10k_fallback, load_sequences
 
     seqs = load_sequences("got10k", data, "train")
     fallback = _got10k_fallback(data, "train")

@@ -772,7 +772,7 @@ def _resolve_registry_weights(trackers: list[TrackerSpec]) -> list[TrackerSpec]:
     for spec in trackers:
         if spec.factory is None and spec.weights is None:
             try:
-                from htnn.trackers.registry import resolve_weights
+                from htnn.siamfc.checkpoints import resolve_weights
 
                 spec = dataclasses.replace(spec, weights=str(resolve_weights(None)))
             except Exception:  # no default weights: the tracker may not need any

@@ -3,13 +3,16 @@
 A checkpoint ``NAME.pth`` is a state_dict (or a dict holding one under ``"model"``/``"state_dict"``) with
 keys ``backbone.conv1.0.weight`` ...; the optional sidecar ``NAME.head.json`` gives the head's
 ``out_scale`` and ``out_bias`` (SPEC section 6) and is read automatically when present.
+:func:`resolve_weights` picks the file where none is named: ``$HTNN_WEIGHTS``, else the bundled weights.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
+from typing import Any
 
 import torch
 
@@ -20,8 +23,13 @@ __all__ = [
     "CheckpointError",
     "load_siamfc",
     "load_state_dict_strict",
+    "read_checkpoint",
+    "read_model_checkpoint",
     "head_sidecar_path",
     "read_head_sidecar",
+    "WEIGHTS_ENV",
+    "WeightsError",
+    "resolve_weights",
 ]
 
 
@@ -91,6 +99,38 @@ def load_state_dict_strict(module: torch.nn.Module, state: dict[str, torch.Tenso
     module.load_state_dict(state, strict=True)
 
 
+def read_checkpoint(path: str | os.PathLike, what: str = "weights file") -> Any:
+    """The object saved at ``path``, read onto the CPU with ``torch.load(weights_only=True)`` (tensors,
+    numbers, strings, lists and dicts only: unpickling anything else could run code).
+
+    Raises CheckpointError ``"{what} not found"`` for a missing file and naming the file for one that
+    cannot be read.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise CheckpointError(f"{what} not found: {p}")
+    try:
+        return torch.load(p, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for corrupt files
+        raise CheckpointError(
+            f"{p}: cannot be read as a PyTorch checkpoint ({type(exc).__name__}: {exc})"
+        ) from exc
+
+
+def read_model_checkpoint(path: str | os.PathLike, model: str, file_format: str) -> dict[str, Any]:
+    """A ``{"format", "config", "state_dict", ...}`` checkpoint of ``model`` (FlyNet, HSTNN head) in
+    ``file_format``, read with :func:`read_checkpoint`."""
+    p = Path(path)
+    obj = read_checkpoint(p, f"{model} checkpoint")
+    if not isinstance(obj, dict) or "state_dict" not in obj:
+        raise CheckpointError(
+            f"{p}: not a {model} checkpoint (expected keys 'format', 'config', 'state_dict')"
+        )
+    if obj.get("format") != file_format:
+        raise CheckpointError(f"{p}: format {obj.get('format')!r}, expected {file_format!r}")
+    return obj
+
+
 def load_siamfc(
     path: str | Path,
     out_scale: float | None = None,
@@ -98,15 +138,7 @@ def load_siamfc(
 ) -> SiamNet:
     """A SiamNet from a siamfc-pytorch layout checkpoint (head: argument > sidecar > default)."""
     p = Path(path)
-    if not p.is_file():
-        raise CheckpointError(f"weights file not found: {p}")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for corrupt files
-        raise CheckpointError(
-            f"{p}: cannot be read as a PyTorch checkpoint ({type(exc).__name__}: {exc})"
-        ) from exc
-    state = _extract_state_dict(obj, p)
+    state = _extract_state_dict(read_checkpoint(p), p)
     side = read_head_sidecar(p)
     head = SiamFCHead(
         out_scale=out_scale if out_scale is not None else side.get("out_scale", 1e-3),
@@ -116,3 +148,28 @@ def load_siamfc(
     # Accept head-less layouts only: siamfc-pytorch has no head parameters.
     load_state_dict_strict(net, state, str(p))
     return net
+
+
+#: Environment variable naming default weights when no weights file is given.
+WEIGHTS_ENV = "HTNN_WEIGHTS"
+
+
+class WeightsError(FileNotFoundError):
+    """No usable weights file was given or found."""
+
+
+def resolve_weights(weights: str | os.PathLike | None) -> Path:
+    """The weights file to use: the argument, else $HTNN_WEIGHTS, else the bundled checkpoint."""
+    if weights is None:
+        weights = os.environ.get(WEIGHTS_ENV)
+    if weights is None:
+        bundled = Path(__file__).resolve().parents[1] / "assets" / "siamfc_htnn.pth"
+        if bundled.is_file():
+            return bundled
+        raise WeightsError(
+            "no SiamFC weights: pass --weights FILE.pth (siamfc-pytorch layout) or set $HTNN_WEIGHTS"
+        )
+    p = Path(weights)
+    if not p.is_file():
+        raise WeightsError(f"weights file not found: {p}")
+    return p

@@ -37,7 +37,9 @@ import numpy as np
 import torch
 from torch import nn
 
-from htnn.siamfc.checkpoints import CheckpointError, load_state_dict_strict
+from htnn.files import atomic_torch_save, atomic_write_text
+from htnn.images import as_rgb
+from htnn.siamfc.checkpoints import CheckpointError, load_state_dict_strict, read_model_checkpoint
 from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
 
@@ -293,22 +295,13 @@ class FlyNetTracker(Tracker):
         self.diagnostics: list[Any] = []
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        image = _as_rgb(image)
+        image = as_rgb(image)
         self.branch.init(image, validate_box(box, image.shape, where="initial box"))
 
     def update(self, image: np.ndarray) -> np.ndarray:
-        frame = self.branch.respond(_as_rgb(image))
+        frame = self.branch.respond(as_rgb(image))
         i = int(np.argmax(frame.S_A))
         return self.branch.apply((i // frame.S_A.shape[1], i % frame.S_A.shape[1]), frame)
-
-
-def _as_rgb(image: np.ndarray) -> np.ndarray:
-    image = np.asarray(image)
-    if image.ndim == 2:
-        image = np.repeat(image[:, :, None], 3, axis=2)
-    if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"expected an H x W x 3 RGB image, got an array of shape {image.shape}")
-    return np.ascontiguousarray(image[:, :, :3])
 
 
 # --- checkpoints ------------------------------------------------------------------------------------
@@ -326,34 +319,16 @@ def save_flynet(net: FlyNet, path: str | os.PathLike, extra: dict[str, Any] | No
     p.parent.mkdir(parents=True, exist_ok=True)
     state = {k: v.detach().cpu().clone() for k, v in net.state_dict().items()}
     obj = {"format": FLYNET_FORMAT, "config": net.config.to_dict(), "state_dict": state}
-    tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, p)
+    atomic_torch_save(obj, p)
     side = {"format": FLYNET_FORMAT, "config": net.config.to_dict(), **(extra or {})}
-    sp = flynet_sidecar_path(p)
-    tmp_s = sp.with_name(f".{sp.name}.tmp{os.getpid()}")
-    tmp_s.write_text(json.dumps(side, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp_s, sp)
+    atomic_write_text(flynet_sidecar_path(p), json.dumps(side, indent=2, sort_keys=True) + "\n")
     return p
 
 
 def load_flynet(path: str | os.PathLike) -> FlyNet:
     """A FlyNet from :func:`save_flynet`'s file; keys and shapes are checked strictly (errors name them)."""
     p = Path(path)
-    if not p.is_file():
-        raise CheckpointError(f"FlyNet checkpoint not found: {p}")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for corrupt files
-        raise CheckpointError(
-            f"{p}: cannot be read as a PyTorch checkpoint ({type(exc).__name__}: {exc})"
-        ) from exc
-    if not isinstance(obj, dict) or "state_dict" not in obj:
-        raise CheckpointError(
-            f"{p}: not a FlyNet checkpoint (expected keys 'format', 'config', 'state_dict')"
-        )
-    if obj.get("format") != FLYNET_FORMAT:
-        raise CheckpointError(f"{p}: format {obj.get('format')!r}, expected {FLYNET_FORMAT!r}")
+    obj = read_model_checkpoint(p, "FlyNet", FLYNET_FORMAT)
     config_data = obj.get("config")
     if config_data is None and flynet_sidecar_path(p).is_file():
         config_data = json.loads(flynet_sidecar_path(p).read_text()).get("config")

@@ -26,7 +26,6 @@ SiamFC checkpoint being the one the head was trained on (a mismatch at load time
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import os
 import warnings
 from dataclasses import dataclass
@@ -37,7 +36,15 @@ import numpy as np
 import torch
 from torch import nn
 
-from htnn.siamfc.checkpoints import CheckpointError, load_siamfc, load_state_dict_strict
+from htnn.files import atomic_torch_save, sha256_file
+from htnn.images import as_rgb
+from htnn.siamfc.checkpoints import (
+    CheckpointError,
+    load_siamfc,
+    load_state_dict_strict,
+    read_model_checkpoint,
+    resolve_weights,
+)
 from htnn.siamfc.network import SiamNet
 from htnn.siamfc.tracker import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker, validate_box
@@ -52,7 +59,6 @@ __all__ = [
     "HSTNNTracker",
     "spike_fn",
     "minmax_normalise",
-    "file_sha256",
     "save_hstnn_head",
     "load_hstnn_head",
     "build_hstnn_tracker",
@@ -234,13 +240,13 @@ class HSTNNTracker(Tracker):
         self.diagnostics: list[Any] = []
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        image = _as_rgb(image)
+        image = as_rgb(image)
         self.branch.init(image, validate_box(box, image.shape, where="initial box"))
         self.state = None  # recurrent states restart with every sequence
 
     @torch.inference_mode()
     def update(self, image: np.ndarray) -> np.ndarray:
-        frame = self.branch.respond(_as_rgb(image))
+        frame = self.branch.respond(as_rgb(image))
         r = torch.from_numpy(minmax_normalise(frame.R).astype(np.float32))[None, None]
         out, self.state = self.head(r, self.state)
         refined = out[0, 0].numpy()
@@ -249,25 +255,7 @@ class HSTNNTracker(Tracker):
         return self.branch.apply((i // refined.shape[1], i % refined.shape[1]), frame)
 
 
-def _as_rgb(image: np.ndarray) -> np.ndarray:
-    image = np.asarray(image)
-    if image.ndim == 2:
-        image = np.repeat(image[:, :, None], 3, axis=2)
-    if image.ndim != 3 or image.shape[2] not in (3, 4):
-        raise ValueError(f"expected an H x W x 3 RGB image, got an array of shape {image.shape}")
-    return np.ascontiguousarray(image[:, :, :3])
-
-
 # --- checkpoints ------------------------------------------------------------------------------------
-
-
-def file_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 of a file's bytes (hex)."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def save_hstnn_head(
@@ -285,12 +273,10 @@ def save_hstnn_head(
         "format": HSTNN_FORMAT,
         "config": head.config.to_dict(),
         "state_dict": {k: v.detach().cpu().clone() for k, v in head.state_dict().items()},
-        "siamfc": {"path": str(sp.resolve()), "sha256": siamfc_sha256 or file_sha256(sp)},
+        "siamfc": {"path": str(sp.resolve()), "sha256": siamfc_sha256 or sha256_file(sp)},
         **(extra or {}),
     }
-    tmp = p.with_name(f".{p.name}.tmp{os.getpid()}")
-    torch.save(obj, tmp)
-    os.replace(tmp, p)
+    atomic_torch_save(obj, p)
     return p
 
 
@@ -300,20 +286,7 @@ def load_hstnn_head(path: str | os.PathLike) -> tuple[HSTNNHead, dict[str, Any]]
     The metadata holds ``config`` and ``siamfc`` (``path``, ``sha256``) and any extra entries.
     """
     p = Path(path)
-    if not p.is_file():
-        raise CheckpointError(f"HSTNN head checkpoint not found: {p}")
-    try:
-        obj = torch.load(p, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for corrupt files
-        raise CheckpointError(
-            f"{p}: cannot be read as a PyTorch checkpoint ({type(exc).__name__}: {exc})"
-        ) from exc
-    if not isinstance(obj, dict) or "state_dict" not in obj:
-        raise CheckpointError(
-            f"{p}: not an HSTNN head checkpoint (expected 'format', 'config', 'state_dict')"
-        )
-    if obj.get("format") != HSTNN_FORMAT:
-        raise CheckpointError(f"{p}: format {obj.get('format')!r}, expected {HSTNN_FORMAT!r}")
+    obj = read_model_checkpoint(p, "HSTNN head", HSTNN_FORMAT)
     try:
         config = HSTNNConfig.from_dict(dict(obj.get("config") or {}))
     except (TypeError, ValueError) as exc:
@@ -335,8 +308,6 @@ def build_hstnn_tracker(
     """The registry's ``hstnn`` factory: ``weights`` the SiamFC checkpoint (as for ``siamfc``), ``head`` the
     HSTNN head checkpoint (``htnn train hstnn``); other keywords are :class:`SiamFCParams` fields."""
     del record  # HSTNN records no per-frame maps
-    from htnn.trackers.registry import resolve_weights
-
     if head is None:
         raise CheckpointError(
             "the hstnn tracker needs head=FILE.pth, the HSTNN temporal-head checkpoint written by "
@@ -349,7 +320,7 @@ def build_hstnn_tracker(
     siamfc_path = resolve_weights(weights)
     temporal, meta = load_hstnn_head(head)
     trained_on = meta.get("siamfc") or {}
-    if trained_on.get("sha256") and trained_on["sha256"] != file_sha256(siamfc_path):
+    if trained_on.get("sha256") and trained_on["sha256"] != sha256_file(siamfc_path):
         warnings.warn(
             f"HSTNN head {head} was trained on SiamFC {trained_on.get('path')} (sha256 "
             f"{str(trained_on['sha256'])[:12]}...), not on {siamfc_path}",

@@ -57,6 +57,7 @@ from htnn.fusion import (
     representation_fusion,
     smooth_motion,
 )
+from htnn.images import as_rgb
 from htnn.siamfc.network import SiamNet
 from htnn.siamfc.tracker import AnnFrame, SiamFCBranch, SiamFCParams, box_from_centre
 from htnn.trackers.base import Tracker, validate_box
@@ -170,7 +171,7 @@ class HybridTracker(Tracker):
 
     # ------------------------------------------------------------------------------------------------
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
-        image = _as_rgb(image)
+        image = as_rgb(image)
         box = validate_box(box, image.shape, where="initial box")
         torch.manual_seed(self.config.seed)
         self.branch.init(image, box)
@@ -202,7 +203,7 @@ class HybridTracker(Tracker):
         )
 
     def update(self, image: np.ndarray) -> np.ndarray:
-        image = _as_rgb(image)
+        image = as_rgb(image)
         cfg = self.config
         self.frame_index += 1
         ann = self.branch.respond(image)
@@ -561,12 +562,3 @@ def _peak_near(R: np.ndarray, loc: tuple[int, int], radius_sq: float) -> float:
     rows, cols = np.ogrid[: R.shape[0], : R.shape[1]]
     disc = (rows - loc[0]) ** 2 + (cols - loc[1]) ** 2 <= radius_sq
     return float(R[disc].max())
-
-
-def _as_rgb(image: np.ndarray) -> np.ndarray:
-    image = np.asarray(image)
-    if image.ndim == 2:
-        image = np.repeat(image[:, :, None], 3, axis=2)
-    if image.ndim != 3 or image.shape[2] not in (3, 4) or image.shape[0] < 1 or image.shape[1] < 1:
-        raise ValueError(f"expected an H x W x 3 RGB image, got an array of shape {image.shape}")
-    return np.ascontiguousarray(image[:, :, :3])

@@ -9,12 +9,12 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Callable, Mapping
-from pathlib import Path
 from typing import Any
 
 from htnn.adaptive import AdaptiveParams
 from htnn.cann import CANNParams
 from htnn.fusion import FusionParams
+from htnn.siamfc.checkpoints import resolve_weights
 from htnn.siamfc.tracker import SiamFCParams
 from htnn.trackers.base import Tracker
 from htnn.trackers.pipeline import HybridConfig, HybridTracker
@@ -27,8 +27,6 @@ __all__ = [
     "register",
     "make_config",
     "tracker_names",
-    "resolve_weights",
-    "WeightsError",
     "ADAPTIVE_VARIANTS",
     "resolved_parameters",
 ]
@@ -49,14 +47,6 @@ ADAPTIVE_VARIANTS = frozenset({"htnn_adaptive"})
 
 #: The paper's symbols -> our field names.
 PARAMETER_ALIASES = {"tau_c": "tau", "L": "steps", "lambda": "lam", "lambda_": "lam"}
-
-#: Environment variable naming default weights when --weights is not given.
-WEIGHTS_ENV = "HTNN_WEIGHTS"
-
-
-class WeightsError(FileNotFoundError):
-    """No usable weights file was given or found."""
-
 
 Factory = Callable[..., Tracker]
 TRACKERS: dict[str, Factory] = {}
@@ -137,23 +127,6 @@ def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] 
     except (KeyError, TypeError, ValueError):
         return None
     return None
-
-
-def resolve_weights(weights: str | os.PathLike | None) -> Path:
-    """The weights file to use: the argument, else $HTNN_WEIGHTS, else the bundled checkpoint."""
-    if weights is None:
-        weights = os.environ.get(WEIGHTS_ENV)
-    if weights is None:
-        bundled = Path(__file__).resolve().parents[1] / "assets" / "siamfc_htnn.pth"
-        if bundled.is_file():
-            return bundled
-        raise WeightsError(
-            "no SiamFC weights: pass --weights FILE.pth (siamfc-pytorch layout) or set $HTNN_WEIGHTS"
-        )
-    p = Path(weights)
-    if not p.is_file():
-        raise WeightsError(f"weights file not found: {p}")
-    return p
 
 
 def _hybrid_factory(variant: str) -> Factory:

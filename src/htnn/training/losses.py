@@ -4,6 +4,7 @@ Labels (``_create_labels`` of siamfc-pytorch): with the L1 ("block") distance ``
 the map centre, in cells, a cell is positive (1) where ``d <= r_pos / total_stride``, ignored (0.5) where
 ``r_pos / total_stride < d < r_neg / total_stride`` and negative (0) elsewhere. The defaults
 ``r_pos = 16`` px and ``r_neg = 0`` px make the 13 cells with ``d <= 2`` positive and all others negative.
+FlyNet's labels are the same map centred on the displaced target instead of the map centre.
 
 Loss (``BalancedLoss``): binary cross-entropy from logits, weighted so that per response map the positive
 cells share weight 0.5 and the negative cells 0.5 (ignored cells weigh 0), averaged over the batch.
@@ -27,17 +28,18 @@ def logistic_labels(
     r_pos: float = 16.0,
     r_neg: float = 0.0,
     total_stride: int = TOTAL_STRIDE,
+    center: tuple[float, float] = (0.0, 0.0),
 ) -> torch.Tensor:
     """The ``height x width`` float32 label map: 1 inside r_pos, 0.5 between r_pos and r_neg, 0 outside.
 
     ``r_pos`` and ``r_neg`` are in search-crop pixels (divided by ``total_stride`` to get cells); the
-    distance is the L1 distance to the centre ``((h - 1) / 2, (w - 1) / 2)``.
+    distance is the L1 distance to the target at ``center`` = (dy, dx) cells from the map centre
+    ``((h - 1) / 2, (w - 1) / 2)`` (FlyNet's training moves the target; SiamFC's keeps it centred).
     """
     width = height if width is None else width
-    x = np.arange(width) - (width - 1) / 2
-    y = np.arange(height) - (height - 1) / 2
-    xx, yy = np.meshgrid(x, y)
-    dist = np.abs(xx) + np.abs(yy)
+    y = np.arange(height) - (height - 1) / 2 - center[0]
+    x = np.arange(width) - (width - 1) / 2 - center[1]
+    dist = np.abs(y)[:, None] + np.abs(x)[None, :]
     rp, rn = r_pos / total_stride, r_neg / total_stride
     labels = np.where(dist <= rp, 1.0, np.where(dist < rn, 0.5, 0.0))
     return torch.from_numpy(labels.astype(np.float32))

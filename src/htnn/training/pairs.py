@@ -2,7 +2,7 @@
 
 Each item picks one sequence and two of its frames at most ``max_frame_gap`` frames apart whose boxes are
 valid, reads both frames and passes them with their boxes to a transform (see
-:mod:`htnn.siamfc.transforms`). All randomness of an item (frame choice and augmentation) comes from a
+:mod:`htnn.training.transforms`). All randomness of an item (frame choice and augmentation) comes from a
 ``numpy.random.Generator`` seeded with ``(seed, epoch, index)``, so an item is the same whatever the
 worker, process or resume point that loads it.
 """
@@ -17,8 +17,10 @@ import numpy as np
 from torch.utils.data import Dataset
 
 from htnn.datasets.base import Sequence
+from htnn.training.config import PairRunConfig
+from htnn.training.sequences import training_sequences
 
-__all__ = ["PairDataset", "valid_frame_mask", "noise_filter_mask", "sample_pair", "item_rng"]
+__all__ = ["PairDataset", "pair_dataset", "valid_frame_mask", "noise_filter_mask", "sample_pair", "item_rng"]
 
 #: A pair transform: (rng, image_z, image_x, box_z, box_x) -> whatever the DataLoader collates.
 PairTransform = Callable[[np.random.Generator, np.ndarray, np.ndarray, np.ndarray, np.ndarray], Any]
@@ -195,3 +197,19 @@ class PairDataset(Dataset):
         if self.transform is None:
             return z, x, box_z, box_x
         return self.transform(rng, z, x, box_z, box_x)
+
+
+def pair_dataset(
+    cfg: PairRunConfig, transform: PairTransform, sequences: SequenceABC[Sequence] | None = None
+) -> PairDataset:
+    """The pairs of a run: ``cfg``'s sampling settings over ``sequences`` (loaded from ``cfg.data`` unless
+    given), each pair through ``transform``."""
+    return PairDataset(
+        training_sequences(cfg, sequences),
+        transform=transform,
+        max_frame_gap=cfg.max_frame_gap,
+        pairs_per_seq=cfg.pairs_per_seq,
+        pairs_per_epoch=cfg.pairs_per_epoch,
+        seed=cfg.seed,
+        noise_filter=cfg.noise_filter,
+    )

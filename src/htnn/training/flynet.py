@@ -1,0 +1,181 @@
+"""Training FlyNet (paper appendix, "Training details for feature branches").
+
+Recipe: random exemplar/search pairs from GOT-10k-train (:class:`htnn.training.pairs.PairDataset`); the
+exemplar is the 127-pixel context crop of the target (SiamFC context 0.5), the search crop (255 pixels, 2x
+the exemplar's context side) is randomly translated by up to ``max_translation`` search-crop pixels per
+axis and stretched by ``1 + U(-max_stretch, max_stretch)``; the label is SiamFC's logistic label (positive
+within an L1 radius ``r_pos`` / 8 cells) centred at the displaced target on the 17 x 17 map; the loss is
+SiamFC's class-balanced BCE (:func:`htnn.training.losses.balanced_bce_loss`). SGD, momentum 0.9, weight
+decay 5e-4, lr 1e-3 decaying exponentially per epoch towards 1e-5 (``lr_start * gamma ** epoch``), batch
+64, 10 epochs (:class:`~htnn.training.config.FlyNetTrainConfig`).
+
+Outputs in ``out`` (as SiamFC training): ``flynet_e{epoch}.pth`` + ``.json`` after every epoch,
+``flynet_last.pth`` + ``.json`` at the end (load with :func:`htnn.trackers.flynet.load_flynet`),
+``train_state.pt`` (resume; every item is a pure function of ``(seed, epoch, index)``, so a resumed run
+reproduces the uninterrupted one), ``config.json`` and ``log.csv``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Sequence as SequenceABC
+
+import numpy as np
+import torch
+
+from htnn.datasets.base import Sequence
+from htnn.files import atomic_write_text
+from htnn.siamfc.crops import context_size, crop_and_resize
+from htnn.trackers.flynet import FlyNet, FlyNetConfig, load_flynet, pair_vectors, save_flynet
+from htnn.training.config import FlyNetTrainConfig
+from htnn.training.device import pick_device
+from htnn.training.losses import balanced_bce_loss, logistic_labels
+from htnn.training.pairs import PairDataset, pair_dataset
+from htnn.training.resume import STATE_NAME, open_run, restore_train_state, save_train_state, seed_everything
+from htnn.training.sampling import EpochSampler, make_loader, seeded_permutation
+from htnn.training.scaffold import (
+    CONFIG_NAME,
+    EPOCH_LOG_FIELDS,
+    LOG_NAME,
+    CsvLog,
+    EpochHooks,
+    Position,
+    StepLog,
+    TrainResult,
+    run_epochs,
+    saved_on_interrupt,
+)
+from htnn.training.transforms import box_center_yx
+
+__all__ = ["FlyNetTrainConfig", "FlyNetPairTransform", "build_flynet_dataset", "train_flynet"]
+
+log = logging.getLogger(__name__)
+
+
+class FlyNetPairTransform:
+    """Pair transform ``(rng, image_z, image_x, box_z, box_x) -> (pair vector, label map)``.
+
+    The exemplar is the context crop of ``box_z`` resized to 127; the search crop of side
+    ``x_sz * stretch`` (x_sz = 255/127 of the exemplar's context side for ``box_x``) is centred
+    ``t`` search-crop pixels away from the target, ``t ~ U(-max_translation, max_translation)^2``, so the
+    target sits at ``-t / stretch`` pixels, i.e. ``-t / (stretch * 8)`` cells, from the map centre.
+    """
+
+    def __init__(
+        self,
+        config: FlyNetConfig | None = None,
+        max_translation: float = 48.0,
+        max_stretch: float = 0.05,
+        context: float = 0.5,
+        r_pos: float = 16.0,
+        r_neg: float = 0.0,
+        total_stride: int = 8,
+    ) -> None:
+        self.config = config or FlyNetConfig()
+        self.max_translation = float(max_translation)
+        self.max_stretch = float(max_stretch)
+        self.context = float(context)
+        self.r_pos, self.r_neg, self.total_stride = float(r_pos), float(r_neg), int(total_stride)
+
+    def __call__(
+        self,
+        rng: np.random.Generator | None,
+        image_z: np.ndarray,
+        image_x: np.ndarray,
+        box_z: SequenceABC[float],
+        box_x: SequenceABC[float],
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        rng = rng if rng is not None else np.random.default_rng()
+        c = self.config
+        cz = box_center_yx(box_z)
+        z_sz = context_size((float(box_z[3]), float(box_z[2])), self.context)
+        z = crop_and_resize(image_z, cz, z_sz, c.exemplar_sz)
+        cx = box_center_yx(box_x)
+        x_sz = context_size((float(box_x[3]), float(box_x[2])), self.context) * c.instance_sz / c.exemplar_sz
+        t = rng.uniform(-self.max_translation, self.max_translation, 2)  # search-crop pixels
+        stretch = 1.0 + rng.uniform(-self.max_stretch, self.max_stretch)
+        centre = cx + t * x_sz / c.instance_sz
+        x = crop_and_resize(image_x, centre, x_sz * stretch, c.instance_sz)
+        vec = pair_vectors(z, x[None], c)[0]
+        shift = -t / (stretch * self.total_stride)
+        labels = logistic_labels(
+            c.response_sz, c.response_sz, self.r_pos, self.r_neg, self.total_stride,
+            center=(float(shift[0]), float(shift[1])),
+        )  # fmt: skip
+        return torch.from_numpy(vec), labels[None]
+
+
+def build_flynet_dataset(
+    cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None = None
+) -> PairDataset:
+    """The pair dataset of ``cfg`` with FlyNet's translated search crops (sequences loaded from
+    ``cfg.data`` unless given)."""
+    transform = FlyNetPairTransform(
+        FlyNetConfig(seed=cfg.projection_seed), cfg.max_translation, cfg.max_stretch, cfg.context, cfg.r_pos,
+        cfg.r_neg,
+    )  # fmt: skip
+    return pair_dataset(cfg, transform, sequences)
+
+
+def train_flynet(cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None = None) -> TrainResult:
+    """Run (or resume) FlyNet training (paper appendix); see the module docstring for the outputs."""
+    device = pick_device(cfg.device)
+    out = open_run(cfg)
+    state_path = out / STATE_NAME
+
+    seed_everything(cfg.seed)
+    dataset = build_flynet_dataset(cfg, sequences)
+    sampler = EpochSampler(len(dataset), seeded_permutation(len(dataset), cfg.seed))
+    if len(dataset) // cfg.batch_size < 1:
+        raise ValueError(f"an epoch of {len(dataset)} pairs gives no full batch of {cfg.batch_size}")
+
+    net = (
+        load_flynet(cfg.init_checkpoint)
+        if cfg.init_checkpoint
+        else FlyNet(FlyNetConfig(seed=cfg.projection_seed))
+    )
+    net.to(device)
+    optimizer = torch.optim.SGD(
+        net.parameters(), lr=cfg.lr_start, momentum=cfg.momentum, weight_decay=cfg.weight_decay
+    )
+    pos = Position()
+    if cfg.resume and state_path.is_file():
+        state = restore_train_state(state_path, cfg, net, optimizer)
+        pos = Position(int(state["epoch"]), int(state["batch"]), int(state["iteration"]))
+        log.info(
+            "resuming %s at epoch %d, batch %d, iteration %d", out, pos.epoch + 1, pos.batch, pos.iteration
+        )
+
+    atomic_write_text(out / CONFIG_NAME, cfg.to_json() + "\n")
+
+    def save_state() -> None:
+        save_train_state(state_path, net, optimizer, cfg, **dataclasses.asdict(pos))
+
+    def start_epoch(epoch: int) -> float:
+        lr = cfg.lr_at_epoch(epoch)
+        for group in optimizer.param_groups:
+            group["lr"] = lr
+        return lr
+
+    def step(batch: tuple[torch.Tensor, torch.Tensor]) -> float:
+        logits = net(batch[0].to(device))
+        loss = balanced_bce_loss(logits, batch[1].to(device))
+        optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        optimizer.step()
+        return float(loss.detach())
+
+    def end_epoch(done: int) -> None:
+        path = save_flynet(net, out / f"flynet_e{done}.pth", {"epoch": done, "iteration": pos.iteration})
+        log.info("epoch %d done (iteration %d), checkpoint %s", done, pos.iteration, path)
+
+    loader = make_loader(dataset, cfg.batch_size, sampler, cfg.num_workers, device)
+    hooks = EpochHooks(start_epoch, step, end_epoch, save_state)
+    net.train()
+    csv_log = CsvLog(out / LOG_NAME, EPOCH_LOG_FIELDS, pos.iteration)
+    with StepLog(csv_log) as steps, saved_on_interrupt(save_state, state_path):
+        run_epochs(cfg, loader, sampler, pos, steps, cfg.batch_size, hooks, "flynet epoch", cfg.progress)
+
+    final = save_flynet(net, out / "flynet_last.pth", {"epoch": pos.epoch, "iteration": pos.iteration})
+    return steps.result(out, pos.epoch, pos.iteration, final)
