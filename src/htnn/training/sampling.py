@@ -36,6 +36,7 @@ class EpochSampler(Sampler[int]):
         self._indices: Sequence[int] = order(0)
 
     def set(self, epoch: int, skip: int = 0) -> None:
+        """Serve 0-based ``epoch`` next, its first ``skip`` items left out."""
         self.epoch, self.skip = epoch, skip
         self._indices = self.order(epoch)
 

@@ -96,6 +96,7 @@ class CsvLog:
         self._writer = csv.writer(self._file)
 
     def write(self, *values: object) -> None:
+        """Append one row (flushed: the log is current if the run dies)."""
         self._writer.writerow(values)
         self._file.flush()
 
@@ -135,6 +136,7 @@ class StepLog:
             self.bar.set_postfix(loss=f"{loss:.4f}", **postfix)
 
     def close_bar(self) -> None:
+        """Close the progress bar of the epoch that ended."""
         if self.bar is not None:
             self.bar.close()
             self.bar = None
