@@ -19,14 +19,22 @@ import os
 import types
 import typing
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, Literal, TypeVar
-
-if TYPE_CHECKING:
-    from htnn.training.scaffold import TrainResult
+from pathlib import Path
+from typing import Any, Literal, Protocol, TypeVar
 
 __all__ = ["option", "add_config_arguments", "config_from_args", "run_and_report", "flag_of"]
 
 C = TypeVar("C")
+
+
+class TrainSummary(Protocol):
+    """What :func:`run_and_report` reads of a trainer's result (a ``TrainResult``)."""
+
+    epoch: int | None
+    iteration: int
+    start_iteration: int
+    seconds_per_iteration: float
+    checkpoint: Path | None
 
 
 def option(
@@ -104,7 +112,7 @@ def config_from_args(cls: Callable[..., C], args: argparse.Namespace) -> C:
     return cls(**{f.name: getattr(args, f.name) for f in dataclasses.fields(cls)})  # type: ignore[arg-type]
 
 
-def run_and_report(train: Callable[[C], TrainResult], cfg: C) -> int:
+def run_and_report(train: Callable[[C], TrainSummary], cfg: C) -> int:
     """Run ``train(cfg)`` with INFO logging and print a one-line summary (on rank 0 only under torchrun).
 
     Returns the exit code (0).
