@@ -18,7 +18,7 @@ from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker
 from htnn.trackers.hybrid import HybridConfig, HybridTracker
 from htnn.trackers.names import ADAPTIVE_VARIANTS, VARIANTS
-from htnn.weights import WeightsError, resolve_weights
+from htnn.weights import resolve_weights
 
 __all__ = [
     "TRACKERS",
@@ -28,8 +28,6 @@ __all__ = [
     "register",
     "make_config",
     "tracker_names",
-    "resolve_weights",
-    "WeightsError",
     "ADAPTIVE_VARIANTS",
     "resolved_parameters",
     "parameter_default",
