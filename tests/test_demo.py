@@ -40,7 +40,7 @@ def test_demo_writes_tables_plots_and_video(tmp_path: Path, capsys: pytest.Captu
     for name in ("precision_plots.png", "success_plots.png"):
         assert (out / name).stat().st_size > 1000
     assert list((out / "ablation").glob("*.md")) and list((out / "drift").glob("*.png"))
-    videos = list(out.glob("htnn_*.mp4"))
+    videos = list(out.glob("htnn_*.webm")) + list(out.glob("htnn_*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 0
 
 
