@@ -11,6 +11,7 @@ from pathlib import Path
 
 from htnn.datasets._common import BenchmarkDataset
 from htnn.datasets.base import Sequence
+from htnn.datasets.sequence_folder import open_sequence
 
 __all__ = ["shared_root", "shared_weights", "dev_sequence_dirs", "dev_sequences", "DevData"]
 
@@ -69,8 +70,6 @@ def dev_sequence_dirs(root: Path | None = None) -> list[Path]:
 
 def dev_sequences(root: Path | None = None, names: list[str] | None = None) -> list[Sequence]:
     """The development sequences as :class:`Sequence` objects (optionally only ``names``)."""
-    from htnn.datasets.registry import open_sequence
-
     seqs = [open_sequence(d) for d in dev_sequence_dirs(root)]
     if names:
         wanted = set(names)
@@ -99,8 +98,6 @@ class DevData(BenchmarkDataset):
             self._entries[d.name] = d
 
     def _load(self, name: str, entry: object) -> Sequence:
-        from htnn.datasets.registry import open_sequence
-
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # Dudek's clipped range is expected here
             return open_sequence(Path(str(entry)))

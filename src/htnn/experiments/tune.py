@@ -37,10 +37,10 @@ class SplitOverlapError(ValueError):
 
 
 def _identity(sel: Selection) -> tuple[str, str, str]:
-    from htnn.datasets.registry import _canonical  # type: ignore[attr-defined]
+    from htnn.datasets.registry import canonical_name
 
     try:
-        name = _canonical(sel.dataset.name)
+        name = canonical_name(sel.dataset.name)
     except Exception:
         name = sel.dataset.name.lower()
     return name, str(Path(sel.dataset.root).resolve()), repr(sorted(sel.dataset.options.items()))
