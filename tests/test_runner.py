@@ -71,6 +71,8 @@ def test_parse_values():
     assert parse_value("0.5") == 0.5 and parse_value("1e-3") == 1e-3
     assert parse_value("true") is True and parse_value("False") is False and parse_value("none") is None
     assert parse_value("bicubic") == "bicubic"
+    with pytest.raises(ValueError, match="finite"):
+        parse_value("inf")
     assert parse_assignments(["lam=0.9", "mode=peak", "steps=8"]) == {"lam": 0.9, "mode": "peak", "steps": 8}
     with pytest.raises(ValueError):
         parse_assignments(["novalue"])
@@ -218,11 +220,11 @@ def test_registry_trackers_are_keyed_by_their_resolved_defaults(data, tmp_path, 
     head = tmp_path / "head.pth"
     head.write_bytes(b"one")
     spec = TrackerSpec("hstnn", params={"head": str(head)})
-    from htnn.evaluation.runner import _config_hash, _tracker_config
+    from htnn.evaluation.store import config_hash, tracker_config
 
-    before = _config_hash(_tracker_config(spec, _dataset(data), 0, None))
+    before = config_hash(tracker_config(spec, _dataset(data), 0, None))
     head.write_bytes(b"two")
-    assert _config_hash(_tracker_config(spec, _dataset(data), 0, None)) != before
+    assert config_hash(tracker_config(spec, _dataset(data), 0, None)) != before
 
 
 def test_interrupt_keeps_finished_sequences(data, tmp_path, monkeypatch):
@@ -286,17 +288,34 @@ def test_local_workers_match_in_process(data, tmp_path):
 
 @pytest.mark.slow
 def test_dask_backend_matches_local(data, tmp_path):
-    pytest.importorskip("distributed")
+    """A local Dask cluster of three workers, and an existing cluster reached by its scheduler address
+    (both on 127.0.0.1), write the same bytes as the local backend."""
+    distributed = pytest.importorskip("distributed")
     run_evaluation(_dataset(data), _trackers(), tmp_path / "a", progress=False, plots=False)
     run_evaluation(
-        _dataset(data), _trackers(), tmp_path / "d", workers=2, backend="dask", progress=False, plots=False
+        _dataset(data), _trackers(), tmp_path / "d", workers=3, backend="dask", progress=False, plots=False
     )
     assert _results(tmp_path / "a") == _results(tmp_path / "d")
+    with distributed.LocalCluster(
+        host="127.0.0.1", n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    ) as cluster:
+        run_evaluation(
+            _dataset(data),
+            _trackers(),
+            tmp_path / "s",
+            backend="dask",
+            address=cluster.scheduler_address,
+            progress=False,
+            plots=False,
+        )
+    assert _results(tmp_path / "a") == _results(tmp_path / "s")
 
 
 @pytest.mark.slow
-def test_ray_backend_matches_local(data, tmp_path):
+def test_ray_backend_matches_local(data, tmp_path, monkeypatch):
     pytest.importorskip("ray", reason="ray is not installed (pip install 'htnn[ray]')")
+    monkeypatch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
+    monkeypatch.setenv("RAY_USAGE_STATS_ENABLED", "0")
     run_evaluation(_dataset(data), _trackers(), tmp_path / "a", progress=False, plots=False)
     run_evaluation(
         _dataset(data), _trackers(), tmp_path / "r", workers=2, backend="ray", progress=False, plots=False
@@ -375,7 +394,7 @@ def test_resolved_parameters_of_each_registry_family():
     assert resolved_parameters("htnn", {"L": 8}) == resolved_parameters("htnn", {"steps": 8, "record": True})
     assert resolved_parameters("htnn", {"L": 9}) != resolved_parameters("htnn", {})
     adaptive = resolved_parameters("htnn_adaptive", {})["config"]["adaptive"]
-    assert adaptive["jump_ratio"] == 1.5 and adaptive["photometric"] is False
+    assert adaptive["jump_ratio"] == 1.5 and adaptive["redetect"] is True
     assert resolved_parameters("htnn", {})["config"]["adaptive"] is None
     assert resolved_parameters("siamfc", {"out_bias": -2.0})["out_bias"] == -2.0
     flynet = resolved_parameters("flynet", {"scale_step": 1.05})

@@ -57,8 +57,7 @@ def _annotated_video(weights: str, seq: Any, path: Path, fps: float) -> None:
 
 def _curve_plots(ctx: Any, roles: tuple[str, ...], out: Path) -> list[Path]:
     """Precision (0-50 px) and success (IoU 0-1) plots of every role, toolkit style, AUC in the legend."""
-    from htnn.evaluation.metrics import CE_THRESHOLDS, IOU_THRESHOLDS, evaluate_sequence
-    from htnn.evaluation.runner import absent_mask
+    from htnn.evaluation.metrics import CE_THRESHOLDS, IOU_THRESHOLDS, absent_mask, evaluate_sequence
     from htnn.experiments.common import LABELS, pyplot, save_figure
 
     plt = pyplot()
@@ -120,7 +119,7 @@ def run_demo(
     """
     from htnn.datasets.generator import generate_benchmark, preset, with_overrides
     from htnn.datasets.registry import load_dataset
-    from htnn.evaluation.runner import DatasetSpec
+    from htnn.evaluation.specs import DatasetSpec
     from htnn.experiments.ablation import run_ablation
     from htnn.experiments.common import ExperimentContext, ResultCache, Selection
     from htnn.experiments.drift import run_drift

@@ -67,6 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run_cann(args: argparse.Namespace) -> int:
     from htnn.bench.cann_conv import DEFAULT_SIZES, format_table, plot_cann_benchmark, run_cann_benchmark
+    from htnn.files import atomic_write_text
 
     records = run_cann_benchmark(
         sizes=args.sizes or DEFAULT_SIZES,
@@ -83,8 +84,7 @@ def run_cann(args: argparse.Namespace) -> int:
             "(paper: FFT 10x-1000x faster)"
         )
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(records, indent=2))
+        atomic_write_text(args.json, json.dumps(records, indent=2))
         print(f"wrote {args.json}")
     if args.plot:
         args.plot.parent.mkdir(parents=True, exist_ok=True)
@@ -95,7 +95,8 @@ def run_cann(args: argparse.Namespace) -> int:
 
 def run_speed(args: argparse.Namespace) -> int:
     from htnn.bench.speed import format_speed_table, run_speed_benchmark
-    from htnn.evaluation.runner import parse_assignments, parse_variant
+    from htnn.evaluation.specs import parse_assignments, parse_variant
+    from htnn.files import atomic_write_text
     from htnn.siamfc.network import PRECISIONS, resolve_precision
 
     named = {"both": "bf16,fp32", "all": ",".join(PRECISIONS), "auto": resolve_precision("auto")}
@@ -121,7 +122,6 @@ def run_speed(args: argparse.Namespace) -> int:
         raise SystemExit(f"htnn bench speed: {exc}") from None
     print(format_speed_table(records, baseline=args.baseline))
     if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(records, indent=2))
+        atomic_write_text(args.json, json.dumps(records, indent=2))
         print(f"wrote {args.json}")
     return 0

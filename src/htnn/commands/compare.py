@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import csv
 import dataclasses
+import io
 import json
 from pathlib import Path
+
+from htnn.commands.eval import finite_float
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -18,8 +21,13 @@ def _run(args: argparse.Namespace) -> int:
         load_groups,
         load_per_sequence,
     )
-    from htnn.evaluation.runner import parse_assignments
+    from htnn.evaluation.specs import parse_assignments
+    from htnn.files import atomic_write_text
 
+    if args.resamples < 1:
+        raise ValueError(f"--resamples must be >= 1, got {args.resamples}")
+    if not 0 <= args.decimals <= 12:
+        raise ValueError(f"--decimals must be in 0..12, got {args.decimals}")
     results = load_per_sequence(args.runs, average=args.average)
     tags = None
     if args.dataset:
@@ -31,6 +39,8 @@ def _run(args: argparse.Namespace) -> int:
         sequences = {name: ds[name] for name in ds.names}
         tags = {name: seq.attributes for name, seq in sequences.items()}
     if args.divergence is not None:
+        if not args.divergence > 0:
+            raise ValueError(f"--divergence must be > 0 pixels, got {args.divergence}")
         if tags is None:
             raise ValueError("--divergence needs --dataset and --root (the ground truth)")
         _print_divergence(args, sequences)
@@ -44,16 +54,17 @@ def _run(args: argparse.Namespace) -> int:
         print()
         print(format_resolution(rows, args.resolution, args.decimals))
     if args.csv:
-        with open(args.csv, "w", newline="") as fh:
-            w = csv.writer(fh)
-            head = ["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"]
-            w.writerow([*head, "lower", "higher", "sd"])
-            for r in rows:
-                for m in METRICS:
-                    d = r.get(m)
-                    if d is not None:
-                        values = [d.n, d.baseline, d.tracker, d.mean, d.low, d.high, d.lower, d.higher, d.sd]
-                        w.writerow([r["group"], m, *values])
+        buf = io.StringIO(newline="")
+        w = csv.writer(buf)
+        head = ["group", "metric", "n", args.baseline, args.tracker, "difference", "low", "high"]
+        w.writerow([*head, "lower", "higher", "sd"])
+        for r in rows:
+            for m in METRICS:
+                d = r.get(m)
+                if d is not None:
+                    values = [d.n, d.baseline, d.tracker, d.mean, d.low, d.high, d.lower, d.higher, d.sd]
+                    w.writerow([r["group"], m, *values])
+        atomic_write_text(args.csv, buf.getvalue())
     if args.json:
         data = {
             "tracker": args.tracker,
@@ -65,13 +76,13 @@ def _run(args: argparse.Namespace) -> int:
                 for r in rows
             ],
         }
-        Path(args.json).write_text(json.dumps(data, indent=2) + "\n")
+        atomic_write_text(args.json, json.dumps(data, indent=2) + "\n")
     return 0
 
 
 def _print_divergence(args: argparse.Namespace, sequences: dict) -> None:
     from htnn.evaluation.divergence import divergences, load_boxes, summarise
-    from htnn.evaluation.runner import absent_mask
+    from htnn.evaluation.metrics import absent_mask
 
     tracks = {
         name: (
@@ -128,26 +139,26 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--dataset-opt", dest="dataset_opts", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument(
         "--divergence",
-        type=float,
+        type=finite_float,
         default=None,
         metavar="PX",
         help="also report where the two trackers' centres first part by more than PX pixels and which was "
         "closer to the ground truth there (needs --dataset/--root)",
     )
-    p.add_argument("--confidence", type=float, default=0.9, help="interval level (default 0.9)")
+    p.add_argument("--confidence", type=finite_float, default=0.9, help="interval level (default 0.9)")
     p.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples (default 9999)")
     p.add_argument("--seed", type=int, default=0, help="bootstrap seed")
     p.add_argument("--decimals", type=int, default=1, help="decimals of the points in the table (default 1)")
     p.add_argument(
         "--tolerance",
-        type=float,
+        type=finite_float,
         default=None,
         metavar="POINTS",
         help="mark the groups whose mean Pr or SR difference is below -POINTS and list them (e.g. 0.5)",
     )
     p.add_argument(
         "--resolution",
-        type=float,
+        type=finite_float,
         default=None,
         metavar="POINTS",
         help="also print, per group, the per-sequence differences' spread, the mean's standard error and "

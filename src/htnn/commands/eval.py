@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
+import signal
 import sys
 
-__all__ = ["register", "run", "parse_trackers"]
+__all__ = ["register", "run", "parse_trackers", "add_backend_arguments", "cluster_address", "finite_float"]
 
 
 def _csv_list(text: str) -> list[str]:
@@ -19,7 +21,7 @@ def parse_trackers(
     ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``.
     ``variants`` (``LABEL=NAME:P=V,...``, see ``parse_variant``) add registry trackers under their own
     labels, their parameters over ``params`` (``run_evaluation`` refuses a label given twice)."""
-    from htnn.evaluation.runner import TrackerSpec, parse_variant
+    from htnn.evaluation.specs import TrackerSpec, parse_variant
 
     specs = []
     for text in variants or ():
@@ -38,6 +40,64 @@ def parse_trackers(
     return specs
 
 
+FORCE_HELP = (
+    "when OUT/results/LABEL/ holds results of another configuration of tracker LABEL (or results without "
+    "a config.json), delete that one folder whole (every sequence in it, all of the replaced "
+    "configuration) and track afresh; without --force such a run is refused. Folders whose configuration "
+    "matches are kept and resumed; other trackers' folders, other files of OUT and anything outside OUT "
+    "are never touched"
+)
+BACKEND_HELP = (
+    "where the sequences are tracked: local (this machine: in-process with --workers 1, else a process "
+    "pool), dask (a local cluster of --workers processes on 127.0.0.1, or the cluster at --scheduler) or "
+    "ray (a local Ray instance of --workers CPUs, or the cluster at --ray-address). Workers of a remote "
+    "cluster must have htnn installed and see --root and --out under the same paths (shared file "
+    "system): they read the frames and write the results themselves"
+)
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float (``inf``, ``nan``, ``1e309`` refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def add_backend_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--workers``, ``--backend``, ``--scheduler`` and ``--ray-address`` (``htnn eval`` and
+    ``htnn experiment``)."""
+    p.add_argument("--workers", type=int, default=1, help="parallel workers (1 = in-process)")
+    p.add_argument("--backend", choices=("local", "dask", "ray"), default="local", help=BACKEND_HELP)
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="dask backend: the scheduler of an existing cluster, e.g. tcp://host:8786 (started there with "
+        "`dask scheduler` and `dask worker tcp://host:8786`); default: a local cluster",
+    )
+    p.add_argument(
+        "--ray-address",
+        default=None,
+        metavar="ADDRESS",
+        help="ray backend: an existing cluster, e.g. ray://host:10001 or auto (one started with "
+        "`ray start --head`); default: a local instance",
+    )
+
+
+def cluster_address(args: argparse.Namespace) -> str | None:
+    """The cluster address of ``--scheduler`` / ``--ray-address``; ValueError when it does not match
+    ``--backend``."""
+    if args.scheduler is not None and args.backend != "dask":
+        raise ValueError(f"--scheduler {args.scheduler} needs --backend dask (got {args.backend})")
+    if args.ray_address is not None and args.backend != "ray":
+        raise ValueError(f"--ray-address {args.ray_address} needs --backend ray (got {args.backend})")
+    return args.scheduler if args.backend == "dask" else args.ray_address
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "eval",
@@ -45,7 +105,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Track every sequence of a benchmark with each tracker, writing got10k-toolkit result files "
             "under OUT/results, then OUT/summary.json, per_sequence.csv, per_attribute.csv, drift.json and "
-            "precision/success plots. Rerunning the same command resumes; finished sequences are kept."
+            "precision/success plots. Rerunning the same command resumes; finished sequences are kept. "
+            "One run at a time per OUT: a second run on a folder in use is refused (OUT/.htnn.lock names "
+            "the running one's PID). Ctrl-C stops cleanly (exit 130); a killed run resumes where it was."
         ),
     )
     p.add_argument("--dataset", required=True, help="benchmark name (htnn.datasets.registry)")
@@ -68,8 +130,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--weights", default=None, help="SiamFC checkpoint (.pth) passed to every tracker")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--sequences", type=_csv_list, default=None, help="comma-separated subset of sequences")
-    p.add_argument("--workers", type=int, default=1, help="parallel workers (1 = in-process)")
-    p.add_argument("--backend", choices=("local", "dask", "ray"), default="local")
+    add_backend_arguments(p)
     p.add_argument(
         "--set",
         dest="params",
@@ -94,12 +155,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="first frame of the subsampling, 0..K-1 (its phase; `htnn compare --average` pools phases)",
     )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--force", action="store_true", help="discard results of another configuration in OUT")
+    p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument(
         "--export",
         choices=("got10k", "trackingnet"),
         default=None,
-        help="also write server submission zips under OUT/export/",
+        help="also write server submission zips under OUT/export/ (every sequence of the split must be "
+        "tracked: refused with --sequences or when the root lacks a listed sequence)",
     )
     first = p.add_mutually_exclusive_group()
     first.add_argument(
@@ -116,31 +178,18 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from htnn.evaluation.runner import (
-        BackendUnavailableError,
-        ConfigMismatchError,
-        DatasetSpec,
-        parse_assignments,
-        run_evaluation,
-    )
+    """Run ``htnn eval``. Bad input raises typed errors (ValueError, KeyError, OSError, RuntimeError),
+    which :func:`htnn.cli.main` reports as one line with exit code 2; Ctrl-C returns 130."""
+    from htnn.evaluation.runner import DatasetSpec, parse_assignments, run_evaluation
 
-    try:
-        params = parse_assignments(args.params)
-        options = parse_assignments(args.dataset_opts)
-    except ValueError as exc:
-        print(f"htnn eval: {exc}", file=sys.stderr)
-        return 2
+    params = parse_assignments(args.params)
+    options = parse_assignments(args.dataset_opts)
     if args.stride < 1 or args.workers < 1:
-        print("htnn eval: --stride and --workers must be >= 1", file=sys.stderr)
-        return 2
-    try:
-        trackers = parse_trackers(args.trackers, params, args.weights, args.variants)
-    except ValueError as exc:
-        print(f"htnn eval: {exc}", file=sys.stderr)
-        return 2
+        raise ValueError("--stride and --workers must be >= 1")
     if not 0 <= args.stride_offset < args.stride:
-        print(f"htnn eval: --stride-offset must be in [0, {args.stride})", file=sys.stderr)
-        return 2
+        raise ValueError(f"--stride-offset must be in [0, {args.stride})")
+    address = cluster_address(args)
+    trackers = parse_trackers(args.trackers, params, args.weights, args.variants)
     dataset = DatasetSpec(args.dataset, args.root, options, args.stride, args.loader, args.stride_offset)
     try:
         summary = run_evaluation(
@@ -155,17 +204,17 @@ def run(args: argparse.Namespace) -> int:
             skip_first=args.skip_first,
             progress=not args.no_progress,
             export=args.export,
+            address=address,
         )
     except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # one message, even if Ctrl-C is pressed again
+        after_bar = "\n" if sys.stderr.isatty() and not args.no_progress else ""  # end the bar's line
         print(
-            f"\nhtnn eval: interrupted; finished sequences are saved under {args.out}/results; "
+            f"{after_bar}htnn eval: interrupted; finished sequences are saved under {args.out}/results; "
             "rerun the same command to resume",
             file=sys.stderr,
         )
         return 130
-    except (ConfigMismatchError, BackendUnavailableError, KeyError, ValueError, TypeError, OSError) as exc:
-        print(f"htnn eval: {exc}", file=sys.stderr)
-        return 2
     for name, s in summary["trackers"].items():
         vals = " ".join(
             f"{k}={s[k]:.3f}" if s[k] is not None else f"{k}=n/a"

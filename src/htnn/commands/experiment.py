@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 import time
 from pathlib import Path
+
+from htnn.commands.eval import add_backend_arguments, cluster_address, finite_float
 
 __all__ = ["register", "run", "build_context", "build_options"]
 
@@ -55,8 +58,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         metavar="PARAM=VALUE",
         help="parameter of every HTNN-family tracker (repeatable)",
     )
-    g.add_argument("--workers", type=int, default=1, help="parallel tracking processes")
-    g.add_argument("--backend", choices=("local", "dask", "ray"), default="local")
+    add_backend_arguments(g)
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--cache", default=None, help="result cache folder (default OUT/cache)")
     g.add_argument(
@@ -98,7 +100,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument(
         "--unimodal-tol",
-        type=float,
+        type=finite_float,
         default=0.0,
         help="allowed wrong-way step of the lambda curve (precision fraction) in the verdict",
     )
@@ -153,7 +155,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 
 def _selections(args: argparse.Namespace) -> list:
-    from htnn.evaluation.runner import DatasetSpec, parse_assignments
+    from htnn.evaluation.specs import DatasetSpec, parse_assignments
     from htnn.experiments.common import Selection
 
     roots = args.root
@@ -180,7 +182,7 @@ def _selections(args: argparse.Namespace) -> list:
 
 def build_context(args: argparse.Namespace, argv: list[str] | None = None):
     """The :class:`ExperimentContext` of parsed arguments."""
-    from htnn.evaluation.runner import parse_assignments
+    from htnn.evaluation.specs import parse_assignments
     from htnn.experiments.common import ExperimentContext, ResultCache
 
     if args.workers < 1 or args.stride < 1:
@@ -196,6 +198,7 @@ def build_context(args: argparse.Namespace, argv: list[str] | None = None):
         args.workers,
         args.backend,
         progress=not args.no_progress,
+        address=cluster_address(args),
     )
     factories = {}
     for item in args.factory:
@@ -222,7 +225,7 @@ def build_options(args: argparse.Namespace, ctx) -> object:
     """The :class:`AllOptions` of parsed arguments."""
     import dataclasses
 
-    from htnn.evaluation.runner import DatasetSpec, parse_assignments
+    from htnn.evaluation.specs import DatasetSpec, parse_assignments
     from htnn.experiments.common import Selection
     from htnn.experiments.report import AllOptions
     from htnn.experiments.sensitivity import parse_grids
@@ -268,36 +271,35 @@ def build_options(args: argparse.Namespace, ctx) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
-    from htnn.evaluation.runner import ConfigMismatchError
+    """Run ``htnn experiment NAME`` while holding OUT's lock. Bad input raises typed errors, which
+    :func:`htnn.cli.main` reports as one line with exit code 2; Ctrl-C returns 130."""
+    from htnn.evaluation.store import OutputLock
     from htnn.experiments.report import run_all, run_experiment
-    from htnn.experiments.tune import SplitOverlapError
 
     try:
         ctx = build_context(args)
         opt = build_options(args, ctx)
         t0 = time.perf_counter()
-        if args.experiment == "all":
-            run_all(ctx, opt)
-            print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
-        else:
-            res = run_experiment(args.experiment, ctx, opt)
-            for t in res.tables:
-                print(t)
-            for n in res.notes:
-                print(f"- {n}")
-            for f in res.figures:
-                print(f"figure: {f}")
-            print(
-                f"{args.experiment}: {res.out_dir} ({time.perf_counter() - t0:.0f} s, "
-                f"{ctx.cache.tracked} sequence runs tracked)"
-            )
+        with OutputLock(ctx.out):
+            if args.experiment == "all":
+                run_all(ctx, opt)
+                print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
+            else:
+                res = run_experiment(args.experiment, ctx, opt)
+                for t in res.tables:
+                    print(t)
+                for n in res.notes:
+                    print(f"- {n}")
+                for f in res.figures:
+                    print(f"figure: {f}")
+                print(
+                    f"{args.experiment}: {res.out_dir} ({time.perf_counter() - t0:.0f} s, "
+                    f"{ctx.cache.tracked} sequence runs tracked)"
+                )
     except KeyboardInterrupt:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # one message, even if Ctrl-C is pressed again
         print(
             "\nhtnn experiment: interrupted; finished sequences are cached, rerun to resume", file=sys.stderr
         )
         return 130
-    except (SplitOverlapError, ConfigMismatchError, ImportError, KeyError, ValueError, OSError) as exc:
-        msg = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"htnn experiment {args.experiment}: error: {msg}", file=sys.stderr)
-        return 2
     return 0

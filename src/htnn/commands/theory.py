@@ -1,4 +1,4 @@
-"""``htnn theory``: Monte-Carlo checks of the paper's theoretical results with our CANN (issue 9)."""
+"""``htnn theory``: Monte-Carlo checks of the paper's theoretical results with our CANN."""
 
 from __future__ import annotations
 

@@ -1,1 +1,1 @@
-"""Evaluation: metrics (SPEC section 9), drift analysis, the benchmark runner and result export."""
+"""Evaluation: metrics, drift analysis, the benchmark runner (specs, store, backends, reports), export."""

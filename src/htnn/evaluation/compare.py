@@ -1,6 +1,6 @@
 """Paired comparison of two trackers over the same sequences, by group, with bootstrap intervals.
 
-A mean over sequences moves by points when one sequence swings (SPEC section 10), so a difference between
+A mean over sequences moves by points when one sequence swings, so a difference between
 two trackers is reported with its uncertainty: the per-sequence differences d_s = m_s(tracker) -
 m_s(baseline) (same sequences, same frames) are resampled over sequences (scipy's bootstrap, percentile
 interval; pairing removes the between-sequence variance that both trackers share), and with how many

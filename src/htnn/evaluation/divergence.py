@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from htnn.evaluation.metrics import center_error, evaluation_mask, precision
-from htnn.evaluation.runner import result_paths
+from htnn.evaluation.store import result_paths
 
 __all__ = ["Divergence", "DivergenceSummary", "divergence_onset", "divergences", "summarise", "load_boxes"]
 

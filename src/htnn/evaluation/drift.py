@@ -1,4 +1,4 @@
-"""Drift analysis of the paper's Results section ("Drift analysis"; SPEC section 9).
+"""Drift analysis of the paper's Results section ("Drift analysis").
 
 Procedure, per sequence (the paper's wording in quotes, our explicit choices after it):
 

@@ -5,18 +5,24 @@
   (per-frame seconds, ``%.8f``). The toolkit zips the tracker folder's contents (``compress('.')``).
 * TrackingNet test (eval.ai server): a zip whose root holds ``<seq>.txt`` per sequence (``x,y,w,h``
   comma-separated).
+
+Every requested sequence must have a result file: a missing one raises instead of leaving the submission
+short, and the zip is checked to hold exactly the sequences
+asked for. The zip holds only the files written for this export (a stale file in the unzipped folder is
+never submitted) and is written atomically.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
+import zipfile
 from collections.abc import Iterable
 from pathlib import Path
 
 import numpy as np
 
-from htnn.evaluation.runner import atomic_write_text, result_paths
+from htnn.evaluation.store import result_paths
+from htnn.files import atomic_write, atomic_write_text
 
 __all__ = ["FORMATS", "export_got10k", "export_trackingnet", "export_results"]
 
@@ -27,18 +33,41 @@ def _boxes_text(boxes: np.ndarray) -> str:
     return "".join(",".join(f"{v:.3f}" for v in b) + "\n" for b in np.asarray(boxes, dtype=np.float64))
 
 
-def _zip(folder: Path, zip_base: Path) -> Path:
-    tmp = zip_base.with_name(f".{zip_base.name}.tmp")
-    made = Path(shutil.make_archive(str(tmp), "zip", root_dir=folder))
-    final = zip_base.with_suffix(".zip")
-    os.replace(made, final)
-    return final
+def _zip(folder: Path, members: list[str], zip_path: Path) -> Path:
+    """Zip ``members`` (paths relative to ``folder``, with their parent folders' entries) to ``zip_path``
+    atomically, then check the archive holds exactly them."""
+    folders = sorted({str(Path(m).parent) for m in members} - {"."})
+
+    def write(f) -> None:
+        with zipfile.ZipFile(f, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+            for d in folders:
+                zf.write(folder / d, d)
+            for m in members:
+                zf.write(folder / m, m)
+
+    atomic_write(zip_path, write)
+    with zipfile.ZipFile(zip_path) as zf:
+        files = {n for n in zf.namelist() if not n.endswith("/")}
+    if files != set(members):
+        lost = sorted(set(members) - files)
+        raise RuntimeError(f"{zip_path} lacks {len(lost)} file(s) of the export: {', '.join(lost[:5])}")
+    return zip_path
 
 
 def _sequences(tracker_dir: Path, sequences: Iterable[str] | None) -> list[str]:
-    if sequences is not None:
-        return list(sequences)
-    return sorted(p.stem for p in tracker_dir.glob("*.txt"))
+    """The sequences to export (every result file's when None); one without a boxes file raises."""
+    names = list(sequences) if sequences is not None else sorted(p.stem for p in tracker_dir.glob("*.txt"))
+    absent = [n for n in names if not result_paths(tracker_dir, n)[0].is_file()]
+    if absent:
+        shown = ", ".join(absent[:5]) + (", ..." if len(absent) > 5 else "")
+        raise FileNotFoundError(
+            f"cannot export {tracker_dir}: no results for {len(absent)} sequence(s): {shown}"
+        )
+    return names
+
+
+def _load_boxes(box_file: Path) -> np.ndarray:
+    return np.loadtxt(box_file, delimiter=",", ndmin=2)
 
 
 def export_got10k(
@@ -51,13 +80,15 @@ def export_got10k(
     src = Path(tracker_dir)
     name = name or src.name
     root = Path(dest) / name
+    members = []
     for seq in _sequences(src, sequences):
         box_file, time_file = result_paths(src, seq)
-        boxes = np.loadtxt(box_file, delimiter=",", ndmin=2)
+        boxes = _load_boxes(box_file)
         atomic_write_text(root / seq / f"{seq}_001.txt", _boxes_text(boxes))
         times = np.loadtxt(time_file, ndmin=1) if time_file.is_file() else np.full(len(boxes), np.nan)
         atomic_write_text(root / seq / f"{seq}_time.txt", "".join(f"{t:.8f}\n" for t in times))
-    return _zip(root, Path(dest) / name)
+        members += [f"{seq}/{seq}_001.txt", f"{seq}/{seq}_time.txt"]
+    return _zip(root, members, Path(dest) / f"{name}.zip")
 
 
 def export_trackingnet(
@@ -70,11 +101,12 @@ def export_trackingnet(
     src = Path(tracker_dir)
     name = name or src.name
     root = Path(dest) / name
+    members = []
     for seq in _sequences(src, sequences):
         box_file, _ = result_paths(src, seq)
-        boxes = np.loadtxt(box_file, delimiter=",", ndmin=2)
-        atomic_write_text(root / f"{seq}.txt", _boxes_text(boxes))
-    return _zip(root, Path(dest) / name)
+        atomic_write_text(root / f"{seq}.txt", _boxes_text(_load_boxes(box_file)))
+        members.append(f"{seq}.txt")
+    return _zip(root, members, Path(dest) / f"{name}.zip")
 
 
 def export_results(

@@ -1,4 +1,4 @@
-"""Tracking metrics of SPEC section 9 (paper, "Evaluation metrics").
+"""Tracking metrics of the paper ("Evaluation metrics": Pr, SR, AUC, VNE, VSE).
 
 Conventions
 -----------
@@ -30,6 +30,7 @@ Undefined values (no evaluated frame or pair) are NaN.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import numpy as np
 from scipy.signal import savgol_filter
@@ -57,6 +58,7 @@ __all__ = [
     "vne",
     "vse",
     "evaluate_sequence",
+    "absent_mask",
 ]
 
 #: Centre-error thresholds of the precision curve: 0, 1, ..., 50 px (51 values).
@@ -83,7 +85,7 @@ def as_boxes(boxes: np.ndarray) -> np.ndarray:
 
 
 def centers(boxes: np.ndarray) -> np.ndarray:
-    """Box centres ``(x + w/2, y + h/2)`` as N x 2 (SPEC section 9)."""
+    """Box centres ``(x + w/2, y + h/2)`` as N x 2."""
     b = as_boxes(boxes)
     return b[:, :2] + b[:, 2:] / 2.0
 
@@ -233,7 +235,7 @@ def vse(
 
 @dataclass
 class SequenceMetrics:
-    """All metrics of one sequence (SPEC section 9); fractions in [0, 1], VNE/VSE in pixels."""
+    """All metrics of one sequence; fractions in [0, 1], VNE/VSE in pixels."""
 
     frames: int
     evaluated: int
@@ -254,6 +256,19 @@ class SequenceMetrics:
             d["precision_curve"] = np.asarray(pc).tolist()
             d["success_curve"] = np.asarray(sc).tolist()
         return d
+
+
+def absent_mask(seq: Any) -> np.ndarray | None:
+    """Frames a sequence's benchmark flags as absent: ``extra["absence"]`` true or ``extra["cover"] == 0``
+    (GOT-10k's labels); None when it has neither."""
+    extra = getattr(seq, "extra", None) or {}
+    mask = None
+    if "absence" in extra:
+        mask = np.asarray(extra["absence"]).astype(bool).reshape(-1)
+    if "cover" in extra:
+        cov = np.asarray(extra["cover"], dtype=np.float64).reshape(-1) == 0
+        mask = cov if mask is None else mask | cov
+    return mask
 
 
 def evaluate_sequence(

@@ -10,6 +10,7 @@ so :class:`OracleTracker` recovers the ground truth exactly from the pixels.
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 
 import cv2
@@ -26,6 +27,7 @@ __all__ = [
     "offset",
     "write_fake_sequence",
     "make_fake_otb",
+    "make_moving_sequences",
     "load_fake_dataset",
     "FakeDataset",
     "INTERRUPT_ENV",
@@ -36,9 +38,22 @@ INTERRUPT_ENV = "HTNN_FAKE_INTERRUPT"
 
 
 class _Counting(Tracker):
-    def __init__(self, counter_file: str | None = None) -> None:
+    """Base of the fakes: counts ``init`` calls in ``counter_file``; each ``update`` sleeps ``delay``
+    seconds (a slow tracker without CPU cost) and then keeps the CPU busy for ``spin`` seconds (a
+    compute-bound tracker, for timing parallel runs)."""
+
+    def __init__(self, counter_file: str | None = None, delay: float = 0.0, spin: float = 0.0) -> None:
         self.counter_file = counter_file
+        self.delay, self.spin = float(delay), float(spin)
         self.box = np.zeros(4)
+
+    def _work(self) -> None:
+        if self.delay > 0:
+            time.sleep(self.delay)
+        if self.spin > 0:
+            end = time.process_time() + self.spin
+            while time.process_time() < end:
+                pass
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         box = np.asarray(box, dtype=np.float64)
@@ -56,11 +71,14 @@ class OracleTracker(_Counting):
 
     name = "oracle"
 
-    def __init__(self, counter_file: str | None = None, dx: float = 0.0, dy: float = 0.0) -> None:
-        super().__init__(counter_file)
+    def __init__(
+        self, counter_file: str | None = None, dx: float = 0.0, dy: float = 0.0, **work: float
+    ) -> None:
+        super().__init__(counter_file, **work)
         self.offset = np.array([dx, dy, 0.0, 0.0])
 
     def update(self, image: np.ndarray) -> np.ndarray:
+        self._work()
         ys, xs = np.nonzero(image[:, :, 0] > 127)
         if len(xs):
             self.box = np.array([xs.min(), ys.min(), xs.max() - xs.min() + 1, ys.max() - ys.min() + 1], float)
@@ -73,6 +91,7 @@ class ConstantTracker(_Counting):
     name = "constant"
 
     def update(self, image: np.ndarray) -> np.ndarray:
+        self._work()
         return self.box.copy()
 
 
@@ -122,6 +141,19 @@ def make_fake_otb(root: str | Path) -> dict[str, np.ndarray]:
     for name, (gt, attrs) in seqs.items():
         write_fake_sequence(root, name, gt, attributes=attrs)
     return {name: gt for name, (gt, _) in seqs.items()}
+
+
+def make_moving_sequences(root: str | Path, count: int, frames: int = 8) -> list[str]:
+    """``count`` 16 x 16 sequences ``move00``, ``move01``, ... of ``frames`` frames: a 4 x 4 box starting
+    at a different place in each, moving one pixel right per frame (wrapping). Returns the names."""
+    names = []
+    for k in range(count):
+        t = np.arange(frames, dtype=float)
+        x0, y0 = 1 + k % 5, 1 + (3 * k) % 9
+        gt = np.stack([1 + (x0 + t) % 10, np.full(frames, y0), np.full(frames, 4.0), np.full(frames, 4.0)], 1)
+        names.append(f"move{k:02d}")
+        write_fake_sequence(root, names[-1], gt)
+    return names
 
 
 class FakeDataset:

@@ -1,12 +1,13 @@
 """Shared machinery of the paper's Results experiments: context, result cache, tables, figures.
 
-The result cache (``CACHE/<hash>/``) holds one tracker directory per *configuration hash* of the runner
-(:func:`htnn.evaluation.runner._config_hash`: tracker name, factory, the registry tracker's settings with
-every default resolved, weights sha256, dataset name/options/stride, seed), in the runner's layout
-(``<seq>.txt``, ``times/<seq>_time.txt``, ``config.json``). Every experiment asks the cache for (tracker
-spec, dataset spec, sequences); only missing sequences are tracked, in one parallel batch. Result
-directories of ``htnn eval`` runs (``OUT/results/<tracker>/``) whose ``config.json`` hash matches are
-imported (copied) instead of re-tracked.
+The result cache (``CACHE/<hash>/``) is a folder of the result store's tracker directories
+(:class:`htnn.evaluation.store.TrackerResults`), one per *configuration hash*
+(:func:`htnn.evaluation.store.config_hash`: tracker name, factory, the registry tracker's settings with
+every default resolved, weights sha256, dataset name/options/stride, seed), so a cached run and an
+``htnn eval`` run of one configuration are the same files. Every experiment asks the cache for (tracker
+spec, dataset spec, sequences); only missing sequences are tracked, in one parallel batch, while the cache
+holds its folder's lock. Result directories of ``htnn eval`` runs (``OUT/results/<tracker>/``) whose
+``config.json`` hash matches are imported (copied) instead of re-tracked.
 Parameters equal to the tracker's defaults are dropped (:func:`canonical_params`), so a sensitivity point at
 the default value *is* the default run: for factories with ``DEFAULTS`` this is what makes the hashes equal;
 registry trackers hash equal anyway through their resolved settings, and the drop keeps the recorded
@@ -15,12 +16,8 @@ parameters to the ones that differ.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
-import json
 import os
-import shutil
 import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -29,23 +26,22 @@ from typing import Any
 
 import numpy as np
 
-from htnn.evaluation.metrics import SequenceMetrics, evaluate_sequence
-from htnn.evaluation.runner import (
-    DatasetSpec,
-    TrackerSpec,
-    WorkItem,
-    _config_hash,
-    _dumps,
-    _execute,
-    _import_path,
-    _is_complete,
-    _load_result,
-    _progress,
-    _tracker_config,
-    absent_mask,
-    atomic_write_text,
-    sha256_file,
+from htnn.evaluation.backends import execute, progress_bar
+from htnn.evaluation.metrics import SequenceMetrics
+from htnn.evaluation.reports import csv_text, evaluate_tracker, mean_finite, pyplot, save_figure
+from htnn.evaluation.specs import DatasetSpec, TrackerSpec, WorkItem, import_object
+from htnn.evaluation.store import (
+    OutputLock,
+    TrackerResults,
+    config_hash,
+    index_by_hash,
+    json_text,
+    remove_stale_temporaries,
+    tracker_config,
+    tracker_record,
+    weights_sha256,
 )
+from htnn.files import atomic_write_text
 
 __all__ = [
     "LABELS",
@@ -60,6 +56,7 @@ __all__ = [
     "Table",
     "write_table",
     "save_figure",
+    "pyplot",
     "write_config",
 ]
 
@@ -101,13 +98,7 @@ class Selection:
 
     def names(self) -> list[str]:
         """The selected sequence names (validated against the dataset)."""
-        all_names = self.dataset.names()
-        if not self.sequences:
-            return all_names
-        unknown = [s for s in self.sequences if s not in all_names]
-        if unknown:
-            raise KeyError(f"{self.dataset.name} has no sequence(s) {', '.join(unknown)}")
-        return list(dict.fromkeys(self.sequences))
+        return self.dataset.select(self.sequences)
 
     def with_stride(self, stride: int) -> Selection:
         return Selection(dataclasses.replace(self.dataset, stride=stride), self.sequences)
@@ -119,13 +110,9 @@ class Selection:
             "root": str(d.root),
             "options": d.options,
             "stride": d.stride,
-            "loader": None if d.loader is None else json.loads(d.key())[3],
+            "loader": d.loader_path(),
             "sequences": self.names(),
         }
-
-
-def _skip_first(dataset: DatasetSpec) -> bool:
-    return "got" in dataset.name.lower().replace("-", "")
 
 
 def canonical_params(spec: TrackerSpec, defaults: dict[str, Any] | None = None) -> TrackerSpec:
@@ -152,8 +139,8 @@ def canonical_params(spec: TrackerSpec, defaults: dict[str, Any] | None = None) 
         fn = spec.factory
         if isinstance(fn, str):
             try:
-                fn = _import_path(fn)
-            except (ImportError, AttributeError, ValueError):
+                fn = import_object(fn)
+            except ValueError:
                 fn = None
         dflt = defaults if defaults is not None else getattr(fn, "DEFAULTS", None)
         if not dflt:
@@ -171,7 +158,7 @@ def _equal(a: Any, b: Any) -> bool:
 
 
 class ResultCache:
-    """Per-sequence tracking results keyed by the runner's configuration hash (module docstring)."""
+    """Per-sequence tracking results keyed by the configuration hash (module docstring)."""
 
     def __init__(
         self,
@@ -181,6 +168,7 @@ class ResultCache:
         workers: int = 1,
         backend: str = "local",
         progress: bool = False,
+        address: str | None = None,
     ) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
@@ -188,113 +176,96 @@ class ResultCache:
         self.seed = seed
         self.workers = workers
         self.backend = backend
+        self.address = address
         self.progress = progress
         self.tracked = 0  # sequences tracked by this cache object (tests, logs)
         self.imported = 0
         self._sha: dict[str, str | None] = {}
-        self._import_index: dict[str, Path] | None = None
+        self._import_index: dict[str, TrackerResults] | None = None
 
     # -------------------------------------------------------------------------------- keys
     def _weights_sha(self, weights: str | None) -> str | None:
         if weights is None:
             return None
         if weights not in self._sha:
-            self._sha[weights] = sha256_file(weights) if Path(weights).is_file() else None
+            self._sha[weights] = weights_sha256(weights)
         return self._sha[weights]
 
     def config(self, spec: TrackerSpec, dataset: DatasetSpec) -> tuple[dict, str]:
-        """The runner's tracker configuration and its hash."""
-        cfg = _tracker_config(spec, dataset, self.seed, self._weights_sha(spec.weights))
-        return cfg, _config_hash(cfg)
+        """The tracker configuration and its hash."""
+        cfg = tracker_config(spec, dataset, self.seed, self._weights_sha(spec.weights))
+        return cfg, config_hash(cfg)
+
+    def results(self, spec: TrackerSpec, dataset: DatasetSpec) -> TrackerResults:
+        """The tracker directory of ``spec`` on ``dataset``."""
+        return TrackerResults(self.root / self.config(spec, dataset)[1])
 
     def directory(self, spec: TrackerSpec, dataset: DatasetSpec) -> Path:
-        return self.root / self.config(spec, dataset)[1]
+        return self.results(spec, dataset).directory
 
     def describe(self, spec: TrackerSpec, dataset: DatasetSpec) -> dict[str, Any]:
         cfg, digest = self.config(spec, dataset)
-        return {
-            **spec.describe(),
-            "weights": spec.weights,
-            "weights_sha256": cfg["weights_sha256"],
-            "hash": digest,
-        }
+        return tracker_record(spec, cfg, digest)
 
     # -------------------------------------------------------------------------------- imports
-    def _index(self) -> dict[str, Path]:
+    def _try_import(self, digest: str, target: TrackerResults, seq: Any) -> bool:
         if self._import_index is None:
-            self._import_index = {}
-            for base in self.imports:
-                for cfg_file in sorted(base.glob("*/config.json")) + sorted(base.glob("config.json")):
-                    try:
-                        digest = json.loads(cfg_file.read_text()).get("hash")
-                    except (OSError, ValueError):
-                        continue
-                    if digest:
-                        self._import_index.setdefault(digest, cfg_file.parent)
-        return self._import_index
-
-    def _try_import(self, digest: str, tdir: Path, seq: Any) -> bool:
-        src = self._index().get(digest)
-        if src is None or not _is_complete(src, seq.name, len(seq)):
+            self._import_index = index_by_hash(self.imports)
+        source = self._import_index.get(digest)
+        if source is None or not source.is_complete(seq.name, len(seq)):
             return False
-        (tdir / "times").mkdir(parents=True, exist_ok=True)
-        shutil.copyfile(src / "times" / f"{seq.name}_time.txt", tdir / "times" / f"{seq.name}_time.txt")
-        shutil.copyfile(src / f"{seq.name}.txt", tdir / f"{seq.name}.txt")
+        target.copy_sequence(source, seq.name)
         self.imported += 1
         return True
 
     # -------------------------------------------------------------------------------- running
     def ensure(self, requests: Iterable[tuple[TrackerSpec, Selection]]) -> int:
-        """Track every missing (spec, sequence) of ``requests`` in one batch; returns the number tracked."""
-        items: list[WorkItem] = []
-        seen: set[tuple[str, str]] = set()
-        total = 0
-        for spec, sel in requests:
-            cfg, digest = self.config(spec, sel.dataset)
-            tdir = self.root / digest
-            tdir.mkdir(parents=True, exist_ok=True)
-            if not (tdir / "config.json").is_file():
-                atomic_write_text(tdir / "config.json", _dumps({"hash": digest, **cfg}))
-            for name in sel.names():
-                if (digest, name) in seen:
-                    continue
-                seen.add((digest, name))
-                total += 1
-                seq = sel.dataset.sequence(name)
-                if _is_complete(tdir, name, len(seq)) or self._try_import(digest, tdir, seq):
-                    continue
-                items.append(WorkItem(spec, sel.dataset, name, str(tdir), self.seed))
-        if items:
-            with _progress(total, total - len(items), "track", self.progress) as bar:
-                _execute(items, self.backend, self.workers, bar)
-            self.tracked += len(items)
+        """Track every missing (spec, sequence) of ``requests`` in one batch; returns the number tracked.
+
+        Holds the cache folder's lock meanwhile: another process using the same cache is refused
+        (:class:`htnn.evaluation.store.OutputBusyError`) instead of writing the same files."""
+        with OutputLock(self.root):
+            items: list[WorkItem] = []
+            seen: set[tuple[str, str]] = set()
+            total = 0
+            prepared: set[str] = set()
+            for spec, sel in requests:
+                cfg, digest = self.config(spec, sel.dataset)
+                target = TrackerResults(self.root / digest)
+                if digest not in prepared:
+                    target.prepare(cfg, digest)
+                    remove_stale_temporaries([target.directory, target.directory / "times"])
+                    prepared.add(digest)
+                for name in sel.names():
+                    if (digest, name) in seen:
+                        continue
+                    seen.add((digest, name))
+                    total += 1
+                    seq = sel.dataset.sequence(name)
+                    if target.is_complete(name, len(seq)) or self._try_import(digest, target, seq):
+                        continue
+                    items.append(WorkItem(spec, sel.dataset, name, str(target.directory), self.seed))
+            if items:
+                with progress_bar(total, total - len(items), "track", self.progress) as bar:
+                    execute(items, self.backend, self.workers, bar, address=self.address)
+                self.tracked += len(items)
         return len(items)
 
     # -------------------------------------------------------------------------------- reading
     def boxes(self, spec: TrackerSpec, sel: Selection, name: str) -> np.ndarray:
-        return _load_result(self.directory(spec, sel.dataset), name)[0]
+        return self.results(spec, sel.dataset).load(name)[0]
 
     def metrics(self, spec: TrackerSpec, sel: Selection) -> dict[str, SequenceMetrics]:
         """Per-sequence metrics (tracks what is missing first)."""
         self.ensure([(spec, sel)])
-        tdir = self.directory(spec, sel.dataset)
-        out: dict[str, SequenceMetrics] = {}
-        skip = _skip_first(sel.dataset)
-        for name in sel.names():
-            seq = sel.dataset.sequence(name)
-            boxes, times = _load_result(tdir, name)
-            out[name] = evaluate_sequence(
-                boxes, seq.boxes, absent=absent_mask(seq), skip_first=skip, times=times
-            )
-        return out
+        sequences = [sel.dataset.sequence(name) for name in sel.names()]
+        return evaluate_tracker(self.results(spec, sel.dataset), sequences, sel.dataset.skips_first_frame)
 
 
 def mean_metric(metrics: dict[str, SequenceMetrics] | Iterable[SequenceMetrics], key: str) -> float:
     """Mean over sequences of a per-sequence metric (NaN values ignored; NaN if none)."""
     ms = metrics.values() if isinstance(metrics, dict) else metrics
-    v = np.array([getattr(m, key) for m in ms], dtype=np.float64)
-    v = v[np.isfinite(v)]
-    return float(v.mean()) if len(v) else float("nan")
+    return mean_finite(getattr(m, key) for m in ms)
 
 
 # ------------------------------------------------------------------------------------- context
@@ -441,12 +412,7 @@ class Table:
         return text
 
     def csv(self) -> str:
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow(self.raw_header or self.header)
-        for row in self.raw if self.raw is not None else self.rows:
-            w.writerow(["" if isinstance(v, float) and not np.isfinite(v) else v for v in row])
-        return buf.getvalue()
+        return csv_text(self.raw_header or self.header, self.raw if self.raw is not None else self.rows)
 
     def latex(self) -> str:
         def esc(v: str) -> str:
@@ -481,11 +447,11 @@ def write_table(out_dir: Path, stem: str, table: Table) -> str:
 
 
 def write_config(out_dir: Path, cfg: dict[str, Any]) -> None:
-    atomic_write_text(out_dir / "config.json", _dumps(cfg))
+    atomic_write_text(out_dir / "config.json", json_text(cfg))
 
 
 def write_json(path: Path, obj: Any) -> None:
-    atomic_write_text(path, _dumps(_clean(obj)))
+    atomic_write_text(path, json_text(_clean(obj)))
 
 
 def _clean(obj: Any) -> Any:
@@ -501,26 +467,6 @@ def _clean(obj: Any) -> Any:
     if isinstance(obj, float) and not np.isfinite(obj):
         return None
     return obj
-
-
-def pyplot() -> Any:
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_figure(fig: Any, path: Path, dpi: int = 120) -> Path:
-    """Save atomically and close."""
-    plt = pyplot()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.png")
-    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-    plt.close(fig)
-    os.replace(tmp, path)
-    return path
 
 
 def fmt(v: float, digits: int = 1, scale: float = 1.0) -> str:

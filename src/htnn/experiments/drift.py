@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from htnn.evaluation.drift import DRIFT_THRESHOLDS, DriftCounts, DriftParams, analyze_drift, drift_counts
-from htnn.evaluation.runner import absent_mask
+from htnn.evaluation.metrics import absent_mask
 from htnn.experiments.common import (
     LABELS,
     ExperimentContext,

@@ -21,6 +21,7 @@ from htnn.experiments.common import (
     write_json,
     write_table,
 )
+from htnn.files import atomic_write_text
 
 __all__ = [
     "OVERALL_ROLES",
@@ -254,8 +255,7 @@ def run_radar(ctx: ExperimentContext, roles: tuple[str, ...] = OVERALL_ROLES) ->
             [[str(v) if not isinstance(v, float) else f"{v:.4f}" for v in row] for row in rows],
             raw=rows,
         )
-        atomic = out / f"radar_{sel.name}.csv"
-        atomic.write_text(t.csv())
+        atomic_write_text(out / f"radar_{sel.name}.csv", t.csv())
     for r in roles:
         if r in skipped:
             notes.append(skipped[r])

@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from htnn.evaluation.runner import atomic_write_text
 from htnn.experiments.common import ExperimentContext, ExperimentResult, Selection, write_json
+from htnn.files import atomic_write_text
 
 __all__ = ["EXPERIMENTS", "AllOptions", "run_experiment", "run_all", "write_report"]
 
