@@ -199,6 +199,7 @@ def test_other_config_is_not_reused(data, tmp_path):
     assert boxes[1, 0] == 3.0  # GT x = 2, shifted by dx = 1
 
 
+@pytest.mark.slow  # builds real trackers (torch): 25-40 s on a shared 2-core machine
 def test_registry_trackers_are_keyed_by_their_resolved_defaults(data, tmp_path, monkeypatch):
     """A default spelled out hits the same results as leaving it out; a default changed in the code (here
     the paper's lambda, patched) is another configuration, not a silent reuse of the old results."""
@@ -403,6 +404,7 @@ def test_resolved_parameters_of_each_registry_family():
     assert resolved_parameters("my_tracker", {}) is None
 
 
+@pytest.mark.slow  # builds real trackers (torch): 25-40 s on a shared 2-core machine
 def test_variants_run_a_registry_tracker_under_their_own_label(data, tmp_path, capsys):
     """``--variant LABEL=NAME:P=V,...``: a registry tracker under its own label with its own parameters,
     beside the plain one in one run. HTNN decoded with lambda = 1 is ANN^SiamFC (the ANN map alone), so

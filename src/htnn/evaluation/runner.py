@@ -112,10 +112,13 @@ def _check_arguments(
     workers: int,
     seed: int,
     export: str | None,
+    address: str | None,
 ) -> None:
     """Refuse bad arguments before anything is written, each with the value at fault."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; choose one of {', '.join(BACKENDS)}")
+    if address is not None and backend == "local":
+        raise ValueError(f"a cluster address ({address}) needs the dask or ray backend, not local")
     if not trackers:
         raise ValueError("no trackers given")
     if not isinstance(workers, int) or workers < 1:
@@ -183,7 +186,7 @@ def run_evaluation(
     """
     from htnn import __version__
 
-    _check_arguments(dataset, trackers, backend, workers, seed, export)
+    _check_arguments(dataset, trackers, backend, workers, seed, export, address)
     if not str(out).strip():
         raise ValueError("empty output folder name")
     if skip_first is None:
@@ -239,7 +242,11 @@ def run_evaluation(
         atomic_write_text(store.out / "config.json", json_text(run_cfg))
 
         with progress_bar(len(items) + skipped, skipped, f"eval {dataset.name}", progress) as bar:
-            execute(items, backend, workers, bar, threads_per_worker, address)
+            try:
+                execute(items, backend, workers, bar, threads_per_worker, address)
+            except BaseException:  # the local workers are stopped: what they were writing is stale
+                remove_stale_temporaries(store.temporary_folders())
+                raise
 
         summary = write_reports(
             store.out, dataset.name, results, seqs, skip_first, inclusive, plots, drift_params

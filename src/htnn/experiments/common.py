@@ -247,7 +247,12 @@ class ResultCache:
                     items.append(WorkItem(spec, sel.dataset, name, str(target.directory), self.seed))
             if items:
                 with progress_bar(total, total - len(items), "track", self.progress) as bar:
-                    execute(items, self.backend, self.workers, bar, address=self.address)
+                    try:
+                        execute(items, self.backend, self.workers, bar, address=self.address)
+                    except BaseException:  # the local workers are stopped: what they were writing is stale
+                        folders = [self.root / d for d in prepared]
+                        remove_stale_temporaries(folders + [f / "times" for f in folders])
+                        raise
                 self.tracked += len(items)
         return len(items)
 
