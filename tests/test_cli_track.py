@@ -236,7 +236,7 @@ def test_frames_that_change_size_stop_the_run_naming_the_frame(
         (["--box", "121,10,5,5"], "entirely outside"),
         (["--max-frames", "-1"], "at least 1 frame"),
         (["--set", "lambda=abc"], "lambda must be a number"),
-        (["--set", "window_influence=nan"], "window_influence must be finite"),
+        (["--set", "window_influence=nan"], "not a finite number"),
         (["--tracker", "nope"], "invalid choice"),
     ],
 )

@@ -18,15 +18,17 @@ import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
-
-from htnn.boxes import BoxError, validate_box
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["register", "run"]
 
 
 def _box(text: str) -> np.ndarray:
+    from htnn.boxes import BoxError, validate_box
+
     try:
         values = [float(v) for v in text.replace(" ", "").split(",")]
     except ValueError as exc:
@@ -129,6 +131,9 @@ def _video_frames(source: Path | int) -> tuple[Iterator[np.ndarray], float, int 
 def _select_box(image: np.ndarray) -> np.ndarray:
     """Interactive selection where a display exists (OpenCV with GUI support)."""
     import cv2
+    import numpy as np
+
+    from htnn.boxes import BoxError
 
     if not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
         raise BoxError("no first box: pass --box x,y,w,h (no display for an interactive selection)")
@@ -146,6 +151,8 @@ class _Source:
     """The frames to track, with what is known of them before tracking starts."""
 
     def __init__(self, args: argparse.Namespace) -> None:
+        import numpy as np
+
         self.truth: np.ndarray | None = None
         self.annotated_box: np.ndarray | None = None
         self.fps = 25.0
@@ -189,6 +196,9 @@ def _run_json_path(out: Path) -> Path:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from htnn.boxes import BoxError, validate_box
     from htnn.evaluation.runner import parse_assignments
     from htnn.files import atomic_write_text
 

@@ -13,11 +13,12 @@ from __future__ import annotations
 import dataclasses
 import json
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal, TypeVar
-
-import numpy as np
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, TypeVar
 
 from htnn.training.cli import option
+
+if TYPE_CHECKING:
+    import numpy as np
 
 __all__ = ["RunConfig", "PairRunConfig", "SiamFCTrainConfig", "FlyNetTrainConfig", "HSTNNTrainConfig"]
 
@@ -234,10 +235,14 @@ class HSTNNTrainConfig(RunConfig):
     @property
     def scale_factors(self) -> np.ndarray:
         """The search scales ``scale_step ** k``, k = -(S-1)/2 .. (S-1)/2."""
+        import numpy as np
+
         half = (self.scale_num - 1) / 2
         return self.scale_step ** np.linspace(-half, half, self.scale_num)
 
     @property
     def penalties(self) -> np.ndarray:
         """Per-scale factor on the responses: 1 for the middle scale, ``scale_penalty`` for the others."""
+        import numpy as np
+
         return np.where(np.arange(self.scale_num) == self.scale_num // 2, 1.0, self.scale_penalty)
