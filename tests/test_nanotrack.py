@@ -196,17 +196,19 @@ def test_tracker_matches_opencv_on_crossing(engine: str, request) -> None:
 
 @needs_data
 def test_opencv_dnn_engine_reproduces_cv2_tracker_exactly() -> None:
-    """With the same network numbers (cv2.dnn) our tracking steps give OpenCV's boxes to the pixel."""
+    """With the same network numbers (cv2.dnn) our steps give OpenCV's boxes and scores to the bit."""
     from htnn.nanotrack.opencv import OpenCVNanoTracker, has_opencv_nano
-    from htnn.nanotrack.parity import compare_trackers
 
     if not has_opencv_nano():
         pytest.skip("this OpenCV build has no cv2.TrackerNano")
     cv2.setNumThreads(1)
-    seq, _ = _crossing(1)
-    net = load_network("opencv")
-    result = compare_trackers(seq, NanoTrackTracker(net), OpenCVNanoTracker(), max_frames=40)
-    np.testing.assert_array_equal(result.ours_boxes, result.reference_boxes)
+    seq, frames = _crossing(40)
+    ours, reference = NanoTrackTracker(load_network("opencv")), OpenCVNanoTracker()
+    ours.init(frames[0], seq.boxes[0])
+    reference.init(frames[0], seq.boxes[0])
+    for image in frames[1:]:
+        np.testing.assert_array_equal(ours.update(image), reference.update(image))
+        assert ours.tracking_score == reference.tracking_score  # the decision maps' maxima, to the bit
 
 
 V3 = SHARED / "weights" / "nanotrack" / "v3"

@@ -1,6 +1,10 @@
 """From NanoTrack's head outputs to a decision map: score, boxes, change penalty, window (float32).
 
-All maps are S x S on the network's grid. Cell (i, j) sits at search-crop pixel
+The arithmetic follows the order and the primitives OpenCV evaluates its expressions with (``cv2.exp``,
+whose results differ from numpy's in the last bits; a division of a map by a scalar as a product with
+the float32 reciprocal; a fused multiply-add in the penalty's exponent; ``cv2.addWeighted`` for the
+window blend): with the same network outputs the maps are bit-identical to OpenCV's, so near-ties
+break as OpenCV's do. All maps are S x S on the network's grid. Cell (i, j) sits at search-crop pixel
 ``(x, y) = ((j - S // 2) * stride + instance // 2, (i - S // 2) * stride + instance // 2)``; the
 regression gives distances (left, top, right, bottom) from that point to the box sides, in
 search-crop pixels.
@@ -41,7 +45,7 @@ def target_probability(cls: np.ndarray) -> np.ndarray:
     """Softmax over the two classification channels, the target channel (1): S x S float32."""
     c = cls.astype(np.float32, copy=False)
     top = np.maximum(c[0], c[1])
-    e0, e1 = np.exp(c[0] - top), np.exp(c[1] - top)
+    e0, e1 = cv2.exp(c[0] - top), cv2.exp(c[1] - top)
     return e1 / (e0 + e1)
 
 
@@ -67,15 +71,19 @@ def change_penalty(
     ``target_ratio`` / (box w / box h).
     """
     bw, bh = corners[2] - corners[0], corners[3] - corners[1]
-    scale = size_function(bw, bh) / np.float32(reference_size)
+    scale = size_function(bw, bh) * np.float32(1.0 / float(reference_size))
     scale = np.maximum(scale, np.float32(1.0) / scale)
     ratio = np.float32(target_ratio) / (bw / bh)
     ratio = np.maximum(ratio, np.float32(1.0) / ratio)
-    return np.exp((ratio * scale - np.float32(1.0)) * np.float32(-penalty_k))
+    # OpenCV evaluates -k * m + k as one fused multiply-add; float64 gives the same float32 result
+    k = float(np.float32(penalty_k))
+    exponent = ((ratio * scale).astype(np.float64) * -k + k).astype(np.float32)
+    return cv2.exp(exponent)
 
 
 def decision_map(
     probability: np.ndarray, penalty: np.ndarray, window: np.ndarray, influence: float
 ) -> np.ndarray:
     """(1 - influence) * penalty * probability + influence * window: the map NanoTrack takes the argmax of."""
-    return penalty * probability * np.float32(1.0 - influence) + window * np.float32(influence)
+    weight = float(np.float32(influence))
+    return cv2.addWeighted(penalty * probability, 1.0 - weight, window, weight, 0.0)
