@@ -129,6 +129,18 @@ def test_tracks_a_synthetic_square_with_bundled_weights(engine: str, request) ->
     assert overlap.min() > 0.6, overlap
 
 
+def test_published_settings_and_fractional_cells(torch_net) -> None:
+    images, truth = _moving_square(12)
+    tracker = NanoTrackTracker(torch_net, NanoTrackParams.published("v2"))  # BGR input, plain window
+    boxes, _ = tracker.track(images, truth[0])
+    assert iou(boxes, truth).min() > 0.6
+    branch = tracker.branch.fork()
+    frame = branch.respond(images[-1])
+    i, j = frame.best_cell()
+    box = branch.apply((i + 0.25, j - 0.5), frame)  # a sub-cell choice, e.g. from a CANN's peak
+    assert np.isfinite(box).all() and box[2] >= 10 and box[3] >= 10
+
+
 def test_branch_geometry_and_fork(torch_net) -> None:
     images, truth = _moving_square(3)
     branch = NanoTrackBranch(torch_net)

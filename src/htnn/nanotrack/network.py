@@ -262,7 +262,9 @@ def load_network(
     """A NanoTrack network (default: the bundled v2 weights under ONNX Runtime, the fastest engine here).
 
     ``engine``: ``"onnx"`` (ONNX Runtime, v2 or v3), ``"torch"`` (the PyTorch port, v2) or ``"opencv"``
-    (``cv2.dnn``, v2 or v3: bit-identical to ``cv2.TrackerNano``'s network).
+    (``cv2.dnn``, v2 or v3: bit-identical to ``cv2.TrackerNano``'s network). ``threads``: ONNX Runtime's
+    per session; for torch and opencv it sets the process-wide count (``torch.set_num_threads``,
+    ``cv2.setNumThreads``), and ``None`` leaves that as it is.
     """
     if engine == "torch":
         return TorchNanoTrack(weights, threads)

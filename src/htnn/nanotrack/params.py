@@ -1,8 +1,8 @@
 """NanoTrack's tracking constants; the defaults reproduce OpenCV's ``cv2.TrackerNano`` (5.1, measured).
 
-OpenCV's tracker departs from the published ``configv2.yaml`` and from the published Python tracker in
-several places; each departure is one field here, so the published behaviour stays one
-``NanoTrackParams.published()`` away (crop and decoding otherwise as OpenCV's):
+OpenCV's tracker departs from the published ``configv2.yaml`` and from the published Python tracker
+(``nanotrack/tracker/nano_tracker.py``) in several constants; each is one field here, and
+``NanoTrackParams.published()`` sets the published values:
 
 ==========================  ======================  ========================================
 field                       OpenCV (default)        published (``configv2.yaml`` / Python)
@@ -11,9 +11,15 @@ window_influence            0.455                   0.49
 penalty_k                   0.055                   0.15
 lr                          0.37                    0.385
 sqrt_window                 True (createHanning..)  False (outer product of Hann windows)
+bgr_input                   False (RGB to the net)  True (the frame as cv2 reads it: BGR)
 snap_initial_box            True (integer Rect)     False
 integer_boxes               True (truncated Rect)   False
 ==========================  ======================  ========================================
+
+Other departures are arithmetic, not constants, and stay OpenCV's here in both settings: crop sides
+are truncated (Python rounds), a crop starts at ``trunc(cx) - (side + 1) // 2`` (Python
+``floor(cx - (side + 1) / 2 + 0.5)``), a box's centre is ``x + w / 2`` (Python ``x + (w - 1) / 2``),
+and the padding colour is the current frame's mean, rounded (Python: the first frame's, truncated).
 """
 
 from __future__ import annotations
@@ -47,6 +53,8 @@ class NanoTrackParams:
         min_size: smallest box side in pixels after an update (10).
         sqrt_window: the window is ``cv2.createHanningWindow``, the square root of the outer product of
             two Hann windows (True, OpenCV); False gives the plain outer product (published tracker).
+        bgr_input: feed the network BGR crops, as the published tracker does (it takes frames as
+            ``cv2.imread`` gives them); OpenCV converts its BGR frames with ``swapRB`` and so feeds RGB.
         snap_initial_box: the first box is rounded to whole pixels as OpenCV's integer ``cv::Rect`` is.
         integer_boxes: reported boxes are OpenCV's integer Rect (x, y, w, h truncated toward zero); the
             state keeps its fractional values either way.
@@ -63,6 +71,7 @@ class NanoTrackParams:
     lr: float = 0.37
     min_size: float = 10.0
     sqrt_window: bool = True
+    bgr_input: bool = False
     snap_initial_box: bool = True
     integer_boxes: bool = True
 
@@ -96,12 +105,16 @@ class NanoTrackParams:
 
     @classmethod
     def published(cls, version: str = "v2") -> NanoTrackParams:
-        """The published configuration's constants and scoring (``configv2.yaml`` / ``configv3.yaml``)."""
+        """The published configuration's constants, window and input order (``configv2.yaml`` / ``v3``).
+
+        Crops, centre convention and padding colour stay OpenCV's (see the module docstring).
+        """
         if version not in _PUBLISHED:
             raise ValueError(f"unknown NanoTrack version {version!r}; expected one of {sorted(_PUBLISHED)}")
         return cls(
             **_PUBLISHED[version],  # type: ignore[arg-type]
             sqrt_window=False,
+            bgr_input=True,
             snap_initial_box=False,
             integer_boxes=False,
         )

@@ -106,7 +106,7 @@ class SearchRegion:
     """One frame's search crop and where it came from (continuous OpenCV coordinates, float32 state).
 
     Attributes:
-        crop: instance_size x instance_size x 3 RGB uint8, the network's input.
+        crop: instance_size x instance_size x 3 uint8, the network's input (RGB; BGR with ``bgr_input``).
         side: the square region's side in image pixels before resizing.
         origin_xy: image pixel (x, y) of the region's top-left.
         zoom: exemplar_size / context side (search-crop pixels per image pixel, as decoded).
@@ -177,7 +177,7 @@ class NanoTrackBranch:
         extent = self._size + _F32(p.context_amount) * total
         side = int(np.sqrt(extent[0] * extent[1]))
         crop = subwindow(image, (self._pos[0], self._pos[1]), side, p.exemplar_size)
-        self.template = self.network.template(crop)
+        self.template = self.network.template(crop[:, :, ::-1] if p.bgr_input else crop)
 
     def fork(self) -> NanoTrackBranch:
         """A second branch on the same template and network, with a copy of this one's state."""
@@ -215,8 +215,9 @@ class NanoTrackBranch:
         context = np.sqrt((w + pad) * (h + pad))
         side = int(context * _F32(p.search_factor))
         pos = (self._pos[0], self._pos[1])
+        crop = subwindow(image, pos, side, p.instance_size)
         return SearchRegion(
-            crop=subwindow(image, pos, side, p.instance_size),
+            crop=crop[:, :, ::-1] if p.bgr_input else crop,
             side=side,
             origin_xy=crop_origin(pos, side),
             zoom=_F32(p.exemplar_size) / context,
@@ -283,8 +284,9 @@ class NanoTrackBranch:
         """Move to the box regressed at cell ``loc`` and update the size as NanoTrack does; returns the box.
 
         The centre jumps to the regressed centre; the size moves towards the regressed size with rate
-        ``lr * penalty * score`` at the cell; the centre is then clipped to the image and each side to
-        [min_size, image side] (OpenCV's clipping).
+        ``lr * penalty * score`` at the cell; then, as OpenCV clips, the centre is limited to
+        [0, width] x [0, height] and each side to at most the image side and at least ``min_size``.
+        Fractional cells take bilinear values of the maps.
         """
         p = self.params
         centre, size = self._regressed(loc, frame)
@@ -294,8 +296,8 @@ class NanoTrackBranch:
         new_size = size * rate + (_F32(1) - rate) * previous
         height, width = frame.image_size
         limits = np.array([width, height], dtype=_F32)
-        self._pos = np.clip(centre, _F32(0), limits).astype(_F32)
-        self._size = np.clip(new_size, _F32(p.min_size), limits).astype(_F32)
+        self._pos = np.maximum(_F32(0), np.minimum(limits, centre)).astype(_F32)
+        self._size = np.maximum(_F32(p.min_size), np.minimum(limits, new_size)).astype(_F32)
         if not (np.isfinite(self._pos).all() and np.isfinite(self._size).all()):
             raise FloatingPointError("NanoTrack state became non-finite")
         return self.box
