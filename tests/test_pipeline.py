@@ -66,7 +66,7 @@ def test_paper_defaults_and_aliases() -> None:
         0.07,
         0.3,
     )
-    assert cfg.cann.n == 272 == cfg.siamfc.grid  # the CANN grid follows the classic 272-cell decoding
+    assert cfg.cann.n == 272 == cfg.ann.grid  # the CANN grid follows the classic 272-cell decoding
     with pytest.raises(KeyError, match="unknown tracker parameter 'tau_x'"):
         make_config("htnn", tau_x=1)
     with pytest.raises(ValueError, match="lambda"):

@@ -7,7 +7,8 @@ CANN runs on: the branch's own response map upsampled by an integer factor, so o
 Decoding a cell into an image displacement and updating the size are separate calls, so a hybrid
 tracker can decode from another map on the same grid (the CANN's state S_C, the fused S_H).
 
-SiamFC (:class:`htnn.siamfc.branch.SiamFCBranch`) is one implementation.
+SiamFC (:class:`htnn.siamfc.branch.SiamFCBranch`) and NanoTrack (:class:`htnn.nanotrack.grid.NanoGridBranch`)
+implement it.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ class BranchFrame(Protocol):
 
     R: np.ndarray  # the raw response: what representation-fusion drives the CANN with
     S_A: np.ndarray  # the normalised, windowed response, peak 1: what estimation-fusion blends
+    score: np.ndarray  # the appearance score per cell (SiamFC: R; NanoTrack: its target probability)
 
 
 @runtime_checkable

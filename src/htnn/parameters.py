@@ -75,15 +75,27 @@ def parameter_groups() -> list[tuple[str, str, list[Parameter]]]:
     from htnn.adaptive.params import AdaptiveParams
     from htnn.cann import CANNParams
     from htnn.fusion import FusionParams
+    from htnn.nanotrack.params import NanoTrackParams
     from htnn.siamfc.branch import SiamFCParams
     from htnn.trackers.hybrid import HybridConfig
 
     symbols = _symbols()
     groups = [
-        ("SiamFC branch", "every tracker of the family", SiamFCParams, ()),
-        ("CANN", "every tracker with a CANN (not `siamfc`)", CANNParams, ("n",)),
+        (
+            "SiamFC branch",
+            "`siamfc` and the trackers over it (`htnn`, `cann_dh`, ..., `htnn_adaptive`)",
+            SiamFCParams,
+            (),
+        ),
+        (
+            "NanoTrack branch",
+            "`nanotrack` and the trackers over it (`htnn_nano`, ..., `htnn_adaptive_nano`)",
+            NanoTrackParams,
+            (),
+        ),
+        ("CANN", "every tracker with a CANN (not `siamfc`, `nanotrack`)", CANNParams, ("n",)),
         ("Fusion", "every tracker with a CANN", FusionParams, ()),
-        ("Adaptive fusion", "`htnn_adaptive` only", AdaptiveParams, ()),
+        ("Adaptive fusion", "`htnn_adaptive` and `htnn_adaptive_nano`", AdaptiveParams, ()),
     ]
     out: list[tuple[str, str, list[Parameter]]] = []
     for title, users, cls, hidden in groups:

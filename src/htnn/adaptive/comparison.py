@@ -95,10 +95,15 @@ class TrackArbiter:
     else None. Scores are taken as fractions of ``reference``, the first frame's peak.
     """
 
-    def __init__(self, reference: float, threshold: float, horizon: int) -> None:
+    def __init__(
+        self, reference: float, threshold: float, horizon: int, table: tuple[float, ...] = SCORE_LLR
+    ) -> None:
         if not (math.isfinite(reference) and reference > 0):
             raise ValueError(f"the reference score must be finite and > 0, got {reference}")
+        if len(table) != len(SCORE_LLR_EDGES):
+            raise ValueError(f"the score model needs {len(SCORE_LLR_EDGES)} bins, got {len(table)}")
         self.reference = reference
+        self.table = tuple(table)
         self.threshold = threshold
         self.horizon = horizon
         self.evidence = 0.0  # log-likelihood ratio of H_S against H_F
@@ -106,8 +111,8 @@ class TrackArbiter:
         self.frames = 0
 
     def step(self, r_shadow: float, r_fused: float) -> str | None:
-        g_shadow = score_log_likelihood_ratio(r_shadow / self.reference)
-        self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference)
+        g_shadow = score_log_likelihood_ratio(r_shadow / self.reference, self.table)
+        self.evidence += g_shadow - score_log_likelihood_ratio(r_fused / self.reference, self.table)
         self.presence = max(0.0, self.presence + g_shadow)
         self.frames += 1
         if self.evidence >= self.threshold and self.presence >= self.threshold:
@@ -141,11 +146,13 @@ class TrackComparison:
     """ANN^SiamFC's own track beside the fused one, the test where they part, and the box reported.
 
     ``branch`` is the fused tracker's ANN branch at initialisation, ``reach_sq`` the bump's reach in
-    squared grid cells.
+    squared grid cells. Scores are the frames' ``score`` maps, the score model g the branch's own
+    ``score_table`` (SiamFC's :data:`SCORE_LLR` where it has none).
     """
 
     def __init__(self, branch: AnnBranch, params: AdaptiveParams, reach_sq: float) -> None:
         self.shadow = branch.fork()
+        self.table = getattr(branch, "score_table", SCORE_LLR)
         self.params = params
         self.reach_sq = reach_sq
         self.reference: float | None = None  # the first frame's ANN peak score
@@ -159,7 +166,7 @@ class TrackComparison:
         frame = ann if self.shadow.same_state(branch) else self.shadow.respond(image)
         loc = argmax2d(frame.S_A)
         self.shadow.apply(loc, frame)
-        return float(frame.R[loc])
+        return float(frame.score[loc])
 
     def apart(self, branch: AnnBranch, loc: tuple[float, float], ann: BranchFrame) -> bool:
         """The shadow's centre lies beyond the bump's reach of where ``loc`` puts the fused tracker."""
@@ -176,7 +183,7 @@ class TrackComparison:
     ) -> ComparisonStep:
         """This frame's step of the test, with the fused tracker about to move to ``loc``."""
         if self.reference is None:
-            self.reference = float(ann.R[pos_ann])
+            self.reference = float(ann.score[pos_ann])
         step = ComparisonStep(score_shadow=r_shadow)
         if self.reference <= 0:
             return step
@@ -185,10 +192,10 @@ class TrackComparison:
             self.arbiter, self.tested, self.rejected = None, False, False
         elif self.arbiter is None and not self.tested:
             self.arbiter = TrackArbiter(
-                self.reference, self.params.arbitration_threshold, self.params.arbitration_horizon
+                self.reference, self.params.arbitration_threshold, self.params.arbitration_horizon, self.table
             )
         if self.arbiter is not None:
-            step.score_fused = peak_near(ann.R, loc, self.reach_sq)
+            step.score_fused = peak_near(ann.score, loc, self.reach_sq)
             verdict = self.arbiter.step(r_shadow, step.score_fused)
             step.evidence = self.arbiter.evidence
             if verdict == "shadow":

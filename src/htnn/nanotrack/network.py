@@ -4,14 +4,15 @@ Input convention (what ``cv2.TrackerNano`` feeds its backbone): the crop's RGB c
 0..255, NCHW, no mean subtraction and no scaling (OpenCV builds the blob from its BGR crop with
 ``blobFromImage(crop, 1.0, swapRB=true)``). Our frames are RGB already, so the crop goes in as it is.
 
-* :class:`OnnxNanoTrack` (default, the fastest here) runs the published ONNX pair (the files OpenCV
+* :class:`OnnxNanoTrack` (the fastest here) runs the published ONNX pair (the files OpenCV
   loads) under ONNX Runtime. The backbone graph declares a fixed 255 x 255 input; it is relaxed to any
   spatial size on load (``onnx`` package) so the 127 x 127 exemplar runs through the same graph, as it
   does in OpenCV.
 * :class:`TorchNanoTrack` is a port built from ``nanotrackv2.pth`` (:mod:`.backbone`, :mod:`.head`),
   batch norms folded into the convolutions for inference; the template half of the head's
   correlation is computed once per template.
-* :class:`OpenCVDnnNanoTrack` runs the ONNX pair under ``cv2.dnn``, bit-identical to the network inside
+* :class:`OpenCVDnnNanoTrack` (the default) runs the ONNX pair under ``cv2.dnn``, bit-identical to the
+network inside
   ``cv2.TrackerNano`` (for exact reproduction of OpenCV's tracks).
 
 All return the raw head outputs: classification logits (2 x S x S) and positive box distances
@@ -257,9 +258,10 @@ def fold_batchnorms(module: nn.Module) -> None:
 
 
 def load_network(
-    engine: str = "onnx", weights: NanoTrackWeights | None = None, threads: int | None = 1
+    engine: str = "opencv", weights: NanoTrackWeights | None = None, threads: int | None = 1
 ) -> NanoTrackNetwork:
-    """A NanoTrack network (default: the bundled v2 weights under ONNX Runtime, the fastest engine here).
+    """A NanoTrack network (default: the bundled v2 weights under cv2.dnn, bit-identical to OpenCV's tracker;
+    ``"onnx"`` is about a quarter faster and agrees with it on the benchmarks' means, not box for box).
 
     ``engine``: ``"onnx"`` (ONNX Runtime, v2 or v3), ``"torch"`` (the PyTorch port, v2) or ``"opencv"``
     (``cv2.dnn``, v2 or v3: bit-identical to ``cv2.TrackerNano``'s network). ``threads``: ONNX Runtime's

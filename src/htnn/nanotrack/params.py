@@ -58,6 +58,12 @@ class NanoTrackParams:
         snap_initial_box: the first box is rounded to whole pixels as OpenCV's integer ``cv::Rect`` is.
         integer_boxes: reported boxes are OpenCV's integer Rect (x, y, w, h truncated toward zero); the
             state keeps its fractional values either way.
+        response_up: the hybrid trackers only (``htnn_nano`` ...): the CANN's grid is the map upsampled
+            bicubically by this odd factor and cut symmetric about the search centre
+            (:class:`htnn.nanotrack.grid.NanoGridBranch`): 5, the paper's factor, gives 75 x 75 cells.
+        logit_scale: the hybrid trackers only: the raw response R that drives the CANN is this times the
+            target-minus-background logit (negative on background, as SiamFC's R with its output bias);
+            set on the generated benchmark so that R's scale matches the original SiamFC network's.
     """
 
     exemplar_size: int = 127
@@ -74,6 +80,8 @@ class NanoTrackParams:
     bgr_input: bool = False
     snap_initial_box: bool = True
     integer_boxes: bool = True
+    response_up: int = 5
+    logit_scale: float = 0.25
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -95,8 +103,19 @@ class NanoTrackParams:
         for name in ("window_influence", "lr"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"{name} must lie in [0, 1], got {getattr(self, name)!r}")
+        if self.response_up % 2 == 0 or not 1 <= self.response_up <= 31:
+            raise ValueError(f"response_up must be odd and in [1, 31], got {self.response_up!r}")
+        if self.logit_scale <= 0:
+            raise ValueError(f"logit_scale must be positive, got {self.logit_scale!r}")
         if self.instance_size < self.exemplar_size:
             raise ValueError(f"instance_size {self.instance_size} is smaller than exemplar_size")
+
+    @property
+    def grid(self) -> int:
+        """N, the hybrid's grid side: the upsampled map cut symmetric about the centre cell."""
+        up = self.response_up
+        centre = self.centre_cell * up + (up - 1) // 2
+        return 2 * min(centre, self.score_size * up - 1 - centre) + 1
 
     @property
     def centre_cell(self) -> int:

@@ -48,6 +48,7 @@ class NanoFrame:
 
     Attributes:
         score: target probability per cell (softmax of the two classification logits, channel 1).
+        logit: target minus background logit per cell (the log-odds of ``score``; negative on background).
         regression: 4 x S x S distances (left, top, right, bottom) from each cell's grid point to the
             box sides, in search-crop pixels.
         penalty: scale / aspect-ratio change penalty per cell (1 = no change).
@@ -70,6 +71,7 @@ class NanoFrame:
     """
 
     score: np.ndarray
+    logit: np.ndarray
     regression: np.ndarray
     penalty: np.ndarray
     decision: np.ndarray
@@ -237,6 +239,7 @@ class NanoTrackBranch:
         x0, y0 = region.origin_xy
         return NanoFrame(
             score=score,
+            logit=cls[1].astype(np.float32) - cls[0].astype(np.float32),
             regression=reg,
             penalty=penalty,
             decision=decision_map(score, penalty, self.window, p.window_influence),
@@ -312,7 +315,7 @@ class NanoTrackTracker(Tracker):
         self,
         network: NanoTrackNetwork | None = None,
         params: NanoTrackParams | None = None,
-        engine: str = "onnx",
+        engine: str = "opencv",
         threads: int | None = 1,
     ) -> None:
         self.branch = NanoTrackBranch(network or load_network(engine, threads=threads), params)

@@ -106,6 +106,11 @@ class AnnFrame:
     peak_scores: np.ndarray  # penalised peak per scale
     R_scales: np.ndarray | None = None  # every scale's penalised upsampled response (S x N x N)
 
+    @property
+    def score(self) -> np.ndarray:
+        """The appearance score per cell (the comparison with the ANN's own track reads it): R itself."""
+        return self.R
+
 
 class SiamFCBranch:
     """The SiamFC state of one tracked object: template features, centre, size."""

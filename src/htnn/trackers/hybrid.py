@@ -10,9 +10,10 @@ map the estimate is decoded from.
 | ``htnn_est_only``| S_A                                     | S_H (``"fused"``)         |
 | ``htnn``         | I_ext                                   | S_H                       |
 
-Every variant shares the ANN branch's search-region handling and damped scale rule, so comparisons
-differ only in fusion. ``htnn_adaptive`` (:mod:`htnn.adaptive`) is a subclass that overrides the
-extension points of :meth:`HybridTracker.update`.
+Every variant shares the ANN branch's search-region handling and size rule, so comparisons differ only
+in fusion. The branch is SiamFC (the paper's) or NanoTrack (the ``_nano`` variants); the CANN's grid is
+the branch's response map upsampled (``HybridConfig.ann.grid``). ``htnn_adaptive`` (:mod:`htnn.adaptive`) is
+a subclass that overrides the extension points of :meth:`HybridTracker.update`.
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from htnn.validation import check_integer
 
 if TYPE_CHECKING:
     from htnn.adaptive.params import AdaptiveParams
+    from htnn.nanotrack.params import NanoTrackParams
 
 __all__ = ["DRIVES", "DECODES", "HybridConfig", "HybridTracker", "FrameState", "FrameDiagnostics"]
 
@@ -55,7 +57,8 @@ class HybridConfig:
     Attributes:
         drive: what drives the CANN: ``none``, ``motion`` (nu_M M), ``ann`` (S_A), ``fused`` (I_ext).
         decode: which map is decoded by argmax: ``ann`` (S_A), ``cann`` (S_C), ``fused`` (S_H).
-        siamfc: SiamFC inference constants.
+        ann: the ANN branch's constants: SiamFC's (:class:`~htnn.siamfc.branch.SiamFCParams`) or NanoTrack's
+            (:class:`~htnn.nanotrack.params.NanoTrackParams`).
         cann: CANN dynamics (tau_c, A, k, a, L, ...); ``cann.n`` always follows the ANN branch's grid.
         fusion: fusion weights (nu_A, nu_M, nu_AM, lambda) and motion-cue smoothing.
         seed: seed of torch's random state at ``init`` (the pipeline itself is deterministic).
@@ -65,7 +68,7 @@ class HybridConfig:
 
     drive: str = "fused"
     decode: str = "fused"
-    siamfc: SiamFCParams = field(default_factory=SiamFCParams)
+    ann: SiamFCParams | NanoTrackParams = field(default_factory=SiamFCParams)
     cann: CANNParams = field(default_factory=CANNParams)
     fusion: FusionParams = field(default_factory=FusionParams)
     seed: int = 0
@@ -79,8 +82,8 @@ class HybridConfig:
         if self.decode != "ann" and self.drive == "none":
             raise ValueError("decoding from the CANN needs a drive")
         check_integer("", "seed", self.seed, 0, 2**63 - 1)
-        if self.cann.n != self.siamfc.grid:
-            object.__setattr__(self, "cann", dataclasses.replace(self.cann, n=self.siamfc.grid))
+        if self.cann.n != self.ann.grid:
+            object.__setattr__(self, "cann", dataclasses.replace(self.cann, n=self.ann.grid))
 
     @property
     def uses_cann(self) -> bool:

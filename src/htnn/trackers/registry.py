@@ -14,10 +14,11 @@ from typing import Any
 from htnn.adaptive.params import AdaptiveParams
 from htnn.cann import CANNParams
 from htnn.fusion import FusionParams
+from htnn.nanotrack.params import NanoTrackParams
 from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers.base import Tracker
 from htnn.trackers.hybrid import HybridConfig, HybridTracker
-from htnn.trackers.names import ADAPTIVE_VARIANTS, VARIANTS
+from htnn.trackers.names import ADAPTIVE_VARIANTS, NANOTRACK_VARIANTS, VARIANTS
 from htnn.weights import resolve_weights
 
 __all__ = [
@@ -54,17 +55,23 @@ def _fields(cls: type) -> set[str]:
     return {f.name for f in dataclasses.fields(cls)}
 
 
+def branch_params_class(variant: str) -> type:
+    """The ANN branch's parameter dataclass of a family variant: NanoTrack's or SiamFC's."""
+    return NanoTrackParams if variant in NANOTRACK_VARIANTS else SiamFCParams
+
+
 def make_config(variant: str, **params: Any) -> HybridConfig:
     """A :class:`HybridConfig` for ``variant`` with flat parameter overrides; unknown names raise."""
     if variant not in VARIANTS:
         raise KeyError(f"unknown HTNN variant {variant!r}; known: {', '.join(VARIANTS)}")
     drive, decode = VARIANTS[variant]
-    groups: dict[str, dict[str, Any]] = {"siamfc": {}, "cann": {}, "fusion": {}, "adaptive": {}}
+    groups: dict[str, dict[str, Any]] = {"ann": {}, "cann": {}, "fusion": {}, "adaptive": {}}
     top: dict[str, Any] = {}
+    branch_cls = branch_params_class(variant)
     owners = (
         ("cann", _fields(CANNParams) - {"n"}),
         ("fusion", _fields(FusionParams)),
-        ("siamfc", _fields(SiamFCParams)),
+        ("ann", _fields(branch_cls)),
         *((("adaptive", _fields(AdaptiveParams)),) if variant in ADAPTIVE_VARIANTS else ()),
     )
     for raw_name, value in params.items():
@@ -81,18 +88,18 @@ def make_config(variant: str, **params: Any) -> HybridConfig:
             raise KeyError(f"unknown tracker parameter {raw_name!r}; known: {', '.join(known)}")
     top.setdefault("drive", drive)
     top.setdefault("decode", decode)
-    siamfc = SiamFCParams(**groups["siamfc"])
-    cann = CANNParams(**{"n": siamfc.grid, **groups["cann"]})
+    ann = branch_cls(**groups["ann"])
+    cann = CANNParams(**{"n": ann.grid, **groups["cann"]})
     if variant in ADAPTIVE_VARIANTS:
         top["adaptive"] = AdaptiveParams(**groups["adaptive"])
-    return HybridConfig(siamfc=siamfc, cann=cann, fusion=FusionParams(**groups["fusion"]), **top)
+    return HybridConfig(ann=ann, cann=cann, fusion=FusionParams(**groups["fusion"]), **top)
 
 
 def parameter_default(name: str, variant: str = "htnn") -> Any:
     """The default of the flat parameter ``name`` (a field or one of the paper's symbols) in ``variant``."""
     config = make_config(variant)
     field_name = PARAMETER_ALIASES.get(name, name)
-    for group in (config.cann, config.fusion, config.siamfc, config.adaptive):
+    for group in (config.cann, config.fusion, config.ann, config.adaptive):
         if group is not None and field_name in _fields(type(group)):
             return getattr(group, field_name)
     if field_name in ("seed", "drive", "decode"):
@@ -101,7 +108,7 @@ def parameter_default(name: str, variant: str = "htnn") -> Any:
 
 
 #: Keyword arguments of the hybrid factories that are not :class:`HybridConfig` fields.
-_HYBRID_FACTORY_KEYWORDS = ("out_bias", "out_scale")
+_HYBRID_FACTORY_KEYWORDS = ("out_bias", "out_scale", "engine")
 
 
 def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -117,7 +124,12 @@ def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] 
     try:
         if name in VARIANTS:
             extra = {k: rest.pop(k) for k in _HYBRID_FACTORY_KEYWORDS if k in rest}
+            if name in NANOTRACK_VARIANTS:
+                extra.setdefault("engine", NANOTRACK_ENGINE)
             return {"config": make_config(name, **rest).to_dict(), **extra}
+        if name == "nanotrack":
+            engine = rest.pop("engine", NANOTRACK_ENGINE)
+            return {"nanotrack": dataclasses.asdict(NanoTrackParams(**rest)), "engine": engine}
         if name in ("flynet", "hstnn"):
             siamfc_names = _fields(SiamFCParams)
             siamfc = SiamFCParams(**{k: v for k, v in rest.items() if k in siamfc_names})
@@ -130,31 +142,80 @@ def resolved_parameters(name: str, params: Mapping[str, Any]) -> dict[str, Any] 
     return None
 
 
+#: The NanoTrack network's default engine: cv2.dnn, bit-identical to OpenCV's cv2.TrackerNano.
+NANOTRACK_ENGINE = "opencv"
+
+
+def _nanotrack_network(weights: str | os.PathLike | None, engine: str) -> Any:
+    """The NanoTrack network: the bundled v2 files, or those of a folder laid out like the published one."""
+    from htnn.nanotrack.network import load_network
+    from htnn.nanotrack.weights import weights_in
+
+    files = None
+    if weights is not None:
+        folder = os.fspath(weights)
+        if not os.path.isdir(folder):
+            raise FileNotFoundError(f"NanoTrack weights: {folder} is not a folder of the published files")
+        files = weights_in(folder)
+        if files.missing():
+            raise FileNotFoundError(
+                f"NanoTrack weights in {folder}: missing {', '.join(map(str, files.missing()))}"
+            )
+    return load_network(engine, files, threads=1)
+
+
 def _hybrid_factory(variant: str) -> Factory:
     def factory(
         weights: str | os.PathLike | None = None,
         record: bool = False,
         out_bias: float | None = None,
         out_scale: float | None = None,
+        engine: str = NANOTRACK_ENGINE,
         **params: Any,
     ) -> Tracker:
-        from htnn.siamfc.checkpoints import load_siamfc
-
         config = make_config(variant, **params)
-        net = load_siamfc(resolve_weights(weights), out_scale=out_scale, out_bias=out_bias)
-        branch = SiamFCBranch(net, config.siamfc)
+        if variant in NANOTRACK_VARIANTS:
+            from htnn.nanotrack.grid import NanoGridBranch
+
+            if out_bias is not None or out_scale is not None:
+                raise KeyError("out_bias and out_scale are SiamFC's head settings; NanoTrack has logit_scale")
+            branch = NanoGridBranch(_nanotrack_network(weights, engine), config.ann)
+        else:
+            from htnn.siamfc.checkpoints import load_siamfc
+
+            net = load_siamfc(resolve_weights(weights), out_scale=out_scale, out_bias=out_bias)
+            branch = SiamFCBranch(net, config.ann)
         if variant in ADAPTIVE_VARIANTS:
             from htnn.adaptive.tracker import AdaptiveTracker
 
             return AdaptiveTracker(branch, config, name=variant, record=record)
         return HybridTracker(branch, config, name=variant, record=record)
 
-    factory.__doc__ = f"Build the {variant!r} tracker of the HTNN family."
+    branch = "NanoTrack" if variant in NANOTRACK_VARIANTS else "SiamFC"
+    factory.__doc__ = f"Build the {variant!r} tracker of the HTNN family over {branch}."
     return factory
 
 
 for _variant in VARIANTS:
     register(_variant, _hybrid_factory(_variant))
+
+
+def _nanotrack(
+    weights: str | os.PathLike | None = None, engine: str = NANOTRACK_ENGINE, **params: Any
+) -> Tracker:
+    """NanoTrack alone, as OpenCV's ``cv2.TrackerNano`` runs it; ``weights``: a folder of the published
+    files (default: the bundled v2 network)."""
+    from htnn.nanotrack.tracker import NanoTrackTracker
+
+    params.pop("record", None)
+    unknown = sorted(set(params) - _fields(NanoTrackParams))
+    if unknown:
+        known = ", ".join(sorted(_fields(NanoTrackParams)))
+        raise KeyError(f"unknown nanotrack parameter(s) {', '.join(unknown)}; known: {known}")
+    return NanoTrackTracker(_nanotrack_network(weights, engine), NanoTrackParams(**params))
+
+
+register("nanotrack", _nanotrack)
 
 
 def build_tracker(name: str, weights: str | os.PathLike | None = None, **params: Any) -> Tracker:
@@ -195,8 +256,14 @@ def describe_run(tracker: Tracker, name: str, weights: str | os.PathLike | None)
     checkpoint with its caution), arithmetic and device."""
     from htnn.weights import describe_weights
 
+    if name == "nanotrack" or name in NANOTRACK_VARIANTS:
+        branch = getattr(tracker, "branch", None)
+        network = getattr(getattr(branch, "nano", branch), "network", None)
+        where = "bundled: NanoTrack v2 (Apache-2.0, assets/nanotrack)" if weights is None else str(weights)
+        engine = getattr(network, "engine", "?")
+        return {"tracker": name, "weights": where, "precision": f"fp32 ({engine})", "device": "cpu"}
     config = getattr(tracker, "config", None)
-    siamfc = getattr(config, "siamfc", None) or getattr(tracker, "params", None)
+    siamfc = getattr(config, "ann", None) or getattr(tracker, "params", None)
     precision = getattr(siamfc, "precision", None)
     if precision is None:
         branch = getattr(tracker, "branch", None)
