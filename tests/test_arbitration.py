@@ -228,6 +228,7 @@ def _textured_scene_with_random_weights(
     return frames, np.array([start[1] + 1.0, start[0] + 1.0, 24.0, 24.0]), weights
 
 
+@pytest.mark.slow
 def test_the_shadow_is_ann_siamfc_itself(tmp_path: Path) -> None:
     """The shadow track reproduces the ``siamfc`` tracker box for box (random weights on a textured scene,
     so the two trackers do part)."""
@@ -330,6 +331,7 @@ def test_after_h_s_is_rejected_the_fused_track_is_reported(monkeypatch, tmp_path
     assert np.abs(_centres(own)[1:, 0] - start[1]).max() < 1.0  # the fused track stayed
 
 
+@pytest.mark.slow
 def test_the_report_is_ann_siamfc_apart_and_the_fused_centre_within_the_bumps_reach(tmp_path: Path) -> None:
     """Random weights on a textured scene, where the tracks part: every frame's reported box is the
     separately run ``siamfc`` tracker's where the tracker says it reported ANN^SiamFC's; on the frames the

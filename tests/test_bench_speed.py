@@ -10,6 +10,7 @@ from htnn.bench.speed import format_speed_table, run_speed_benchmark
 from htnn.evaluation import testing as T
 
 
+@pytest.mark.slow
 def test_a_variant_is_timed_beside_its_tracker(tmp_path: Path, capsys) -> None:
     """A variant of a registry tracker runs in the same interleaved pass as the plain trackers: HTNN
     decoded with lambda = 1 tracks exactly as ANN^SiamFC, so its Pr and SR equal ``siamfc``'s; the

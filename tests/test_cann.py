@@ -100,6 +100,7 @@ def test_closed_form_bump_is_a_fixed_point(dtype: torch.dtype, tol: float) -> No
     assert np.abs(after[0].double().numpy() - expected).max() / U0 < max(tol, 1e-6) * 10
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(di=st.integers(-40, 40), dj=st.integers(-40, 40), seed=st.integers(0, 1000))
 def test_translation_equivariance(di: int, dj: int, seed: int) -> None:

@@ -11,6 +11,7 @@ from htnn.cli import main
 from htnn.siamfc import SiamNet
 
 
+@pytest.mark.slow
 def test_demo_writes_tables_plots_and_video(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     torch.manual_seed(0)
     weights = tmp_path / "w.pth"
@@ -55,6 +56,7 @@ def test_demo_without_weights_says_what_is_missing(
     assert "bundled SiamFC weights" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_bundled_weights_load_and_track_a_generated_sequence(tmp_path) -> None:
     """The shipped checkpoints load strictly, match the model card's hashes, and the bundled SiamFC follows
     the first generated test sequence (plain scene, 240 fps) against its ground truth."""

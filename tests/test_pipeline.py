@@ -174,6 +174,7 @@ def test_bad_boxes_and_images_get_clear_errors(tmp_path: Path) -> None:
         build_tracker("htnn", weights=tmp_path / "missing.pth")
 
 
+@pytest.mark.slow
 @needs_weights
 @needs_data
 def test_htnn_with_lambda_one_and_no_drive_equals_siamfc(original_weights: Path) -> None:
@@ -187,6 +188,7 @@ def test_htnn_with_lambda_one_and_no_drive_equals_siamfc(original_weights: Path)
     assert np.array_equal(siam, est)
 
 
+@pytest.mark.slow
 @needs_weights
 @needs_data
 @pytest.mark.parametrize("name", ["siamfc", "htnn"])
@@ -201,6 +203,7 @@ def test_tracks_a_real_sequence(original_weights: Path, name: str) -> None:
     assert m.precision >= 0.95 and m.success_rate >= 0.9, m
 
 
+@pytest.mark.slow
 def test_camera_transport_moves_the_cann_state_with_a_pan(tmp_path: Path) -> None:
     """The state transport: a camera panning 6 px per frame over a static scene moves the target by the pan
     alone, 10 grid cells, beyond the bump's reach. Without the transport the CANN's bump stays where the
@@ -247,6 +250,7 @@ def _crossing_patch(speed: int, frames: int) -> tuple[list[np.ndarray], np.ndarr
     return images, np.array([41.0, 59.0, 24.0, 24.0])
 
 
+@pytest.mark.slow
 def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: Path) -> None:
     """The state transport, velocity part: a patch crossing a static scene at 7 px (11.6 cells) per frame,
     the CANN driven by the ANN response alone (nu_M = nu_AM = 0). Without the transport the bump never leaves
@@ -275,6 +279,7 @@ def test_velocity_transport_lets_the_cann_keep_up_with_a_fast_target(tmp_path: P
             assert np.abs(late[:, 1]).max() <= 2 * cell
 
 
+@pytest.mark.slow
 def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> None:
     """The CANN's steps per frame inside the tracker: a patch crossing a static scene at 3 px (about 5 cells,
     within the bump's reach) per frame, the CANN driven by the ANN response alone and not transported, so the
@@ -309,6 +314,7 @@ def test_adaptive_steps_shorten_the_cann_lag_in_the_tracker(tmp_path: Path) -> N
             np.testing.assert_array_equal(runs[True][0], runs[False][0])
 
 
+@pytest.mark.slow
 @needs_weights
 def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(original_weights: Path) -> None:
     """The frame's confidence in the tracker (original SiamFC weights): a patch crossing a static scene at 2
@@ -344,6 +350,7 @@ def test_confidence_lowers_the_ann_weight_on_frames_it_cannot_see_clearly(origin
     assert all(d.confidence is None for d in off.diagnostics)
 
 
+@pytest.mark.slow
 @needs_weights
 @needs_data
 def test_lambda_sets_the_adaptive_weights_floor(original_weights: Path) -> None:

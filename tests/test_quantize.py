@@ -53,6 +53,7 @@ def test_int8_mode_leaves_the_checkpoint_layout_and_float_path_alone(tmp_path: P
         net.prepare_inference("int4")
 
 
+@pytest.mark.slow
 def test_int8_siamfc_tracks_like_fp32_on_a_generated_sequence(tmp_path: Path) -> None:
     """Bundled weights, first generated test sequence: int8 and fp32 trajectories agree (mean IoU >= 0.9)
     and both follow the ground truth."""

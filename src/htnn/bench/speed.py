@@ -1,7 +1,8 @@
-"""End-to-end tracker speed: frame decoding, crops, network, CANN and fusion, per tracker and precision.
+"""End-to-end tracker speed: crops, network, CANN and fusion (frame decoding excluded), per tracker and
+precision.
 
-Every tracker runs over the same frames in one process, one after another, so the ratios between
-trackers are measured under the same conditions.
+Every tracker runs over the same decoded frames in one process, interleaved frame by frame, so the ratios
+between trackers are measured under the same conditions.
 """
 
 from __future__ import annotations
@@ -25,18 +26,19 @@ __all__ = ["run_speed_benchmark", "format_speed_table", "time_trackers_on_sequen
 def time_trackers_on_sequence(
     trackers: dict[str, Any], seq: Sequence, max_frames: int | None = None
 ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
-    """Track ``seq`` with every tracker, interleaved frame by frame, each reading its frame from disk.
+    """Track ``seq`` with every tracker, interleaved frame by frame on the same decoded frame.
 
     Interleaving puts every tracker under the same machine load at the same moment, so the ratios hold
-    even on a busy machine. Returns per-tracker (boxes, seconds spent on frames 1..N-1).
+    even on a busy machine. Returns per-tracker (boxes, seconds spent on frames 1..N-1; decoding the
+    frame is not counted).
     """
     n = len(seq) if max_frames is None else min(len(seq), max_frames)
     boxes = {name: np.zeros((n, 4)) for name in trackers}
     seconds = dict.fromkeys(trackers, 0.0)
     for i in range(n):
+        image = read_frame(seq.frame_paths[i])
         for name, tracker in trackers.items():
             start = time.perf_counter()
-            image = read_frame(seq.frame_paths[i])
             if i == 0:
                 tracker.init(image, seq.boxes[0])
                 boxes[name][0] = seq.boxes[0]
@@ -64,14 +66,16 @@ def run_speed_benchmark(
     ``"base"`` and ``"params"``.
 
     ``precision`` is the mean precision at 20 px over the sequences (the toolkit's metric), ``dtype`` the
-    network's arithmetic (bf16, fp32 or int8), ``fps`` tracked frames (after the first) per second, end to end
-    (frame decoding, crops, network, CANN, fusion). Sequences default to the real ones of
-    ``../shared/data``. All trackers and precisions run interleaved frame by frame.
+    network's arithmetic (bf16, fp32 or int8 for SiamFC; NanoTrack's networks run fp32, once whatever
+    ``precisions`` asks), ``fps`` tracked frames (after the first) per second, end to end (crops, network,
+    CANN, fusion; not frame decoding). Sequences default to the real ones of ``../shared/data``. All
+    trackers and precisions run interleaved frame by frame.
     """
     from htnn.datasets.devdata import dev_sequences, shared_weights
     from htnn.datasets.registry import open_sequence
     from htnn.evaluation.runner import require_unique_labels
     from htnn.siamfc.network import resolve_precision
+    from htnn.trackers.names import ANN_TRACKERS, NANOTRACK_VARIANTS
     from htnn.trackers.registry import build_tracker
 
     if threads:
@@ -89,13 +93,19 @@ def run_speed_benchmark(
     setups.update((label, (name, dict(params))) for label, name, params in variants)
     if not setups:
         raise ValueError("no trackers to time")
-    keys = [(label, dtype) for dtype in precisions for label in setups]
-    built = {
-        f"{label}|{dtype}": build_tracker(
-            setups[label][0], weights=weights, precision=dtype, **{**(overrides or {}), **setups[label][1]}
-        )
-        for label, dtype in keys
-    }
+    nano = set(NANOTRACK_VARIANTS) | set(ANN_TRACKERS)
+    keys = [(label, dtype) for dtype in precisions for label in setups if setups[label][0] not in nano]
+    keys += [(label, "fp32") for label in setups if setups[label][0] in nano]
+
+    def build(label: str, dtype: str) -> Any:
+        name, params = setups[label]
+        params = {**(overrides or {}), **params}
+        if name in nano:  # NanoTrack's own (bundled) network; SiamFC's weights and precision do not apply
+            params.pop("precision", None)
+            return build_tracker(name, **params)
+        return build_tracker(name, weights=weights, precision=dtype, **params)
+
+    built = {f"{label}|{dtype}": build(label, dtype) for label, dtype in keys}
     frames = 0
     seconds = dict.fromkeys(built, 0.0)
     prec: dict[str, list[float]] = {k: [] for k in built}
