@@ -32,10 +32,13 @@ from htnn.nanotrack.tracker import NanoFrame, NanoTrackBranch
 
 __all__ = ["NanoGridFrame", "NanoGridBranch", "SCORE_LLR_NANOTRACK"]
 
-#: The comparison's score model for NanoTrack's target probability as a fraction of the first frame's
-#: (the bins of :data:`htnn.adaptive.comparison.SCORE_LLR_EDGES`): calibrated with ``nanotrack`` on the
-#: generated validation split by ``tools/calibrate_scores.py --tracker nanotrack``.
-SCORE_LLR_NANOTRACK = (-3.36, -2.99, -2.59, -1.38, -1.28, -0.71, -0.19, 0.83, 1.46, 2.19, 0.66, -0.93, -0.05)
+#: The comparison's score model g for NanoTrack's target probability as a fraction of the first frame's
+#: (the bins of :data:`htnn.adaptive.comparison.SCORE_LLR_EDGES`), calibrated with NanoTrack's own track on
+#: the grid over the 200 sequences of the generated validation split (``htnn generate --split val
+#: --sequences 200 --frames 50 --seed 3``; ``tools/calibrate_scores.py --branch nanotrack``): 7,241 frames
+#: with IoU >= 0.5 against 1,425 with IoU 0, add-one smoothing. The probability stays near the first
+#: frame's on the target, so fractions below 0.5 never occurred (those bins hold the smoothing's prior).
+SCORE_LLR_NANOTRACK = (-1.62, -1.62, -1.62, -1.62, -1.62, -3.0, -5.19, -5.33, -2.12, 0.38, 0.78, 1.2, -0.52)
 
 
 @dataclass
