@@ -297,3 +297,15 @@ def test_load_dataset_real() -> None:
     assert set(load_dataset("dtb70", DATA / "DTB70").names) == dtb_folders
     annotated = {p.stem for p in (DATA / "UAV123_10fps/anno/UAV123_10fps").glob("*.txt")}
     assert set(load_dataset("uav123_10fps", DATA / "UAV123_10fps").names) == annotated
+
+
+def test_the_dev_benchmark_counts_each_target_and_leaves_out_the_smoke_copy() -> None:
+    """Every sequence folder is an entry, Jogging once per target, Dudek (a 20-frame copy) none."""
+    dev = load_dataset("dev", DATA)
+    folders = [p for p in (DATA / "OTB").iterdir() if (p / "img").is_dir()]
+    folders += [DATA / "VOT2015" / n for n in (DATA / "VOT2015" / "list.txt").read_text().split()]
+    folders += [p for p in (DATA / "DTB70").iterdir() if (p / "img").is_dir()]
+    folders += list((DATA / "UAV123_10fps/data_seq/UAV123_10fps").iterdir())
+    expected = {p.name for p in folders} - {"Dudek", "Jogging"} | {"Jogging-1", "Jogging-2"}
+    assert set(dev.names) == expected and len(dev) == len(expected)
+    assert dev["Jogging-2"].init_box.tolist() == [180, 79, 37, 114]

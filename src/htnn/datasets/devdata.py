@@ -1,5 +1,9 @@
-"""The real development sequences of ``../shared/data`` (15 sequences in four benchmarks' layouts).
+"""The real development sequences of ``../shared/data``: 29 in four benchmarks' layouts (OTB, VOT2015,
+DTB70, UAV123@10fps).
 
+A folder with one annotation per target (OTB's Jogging) gives one sequence per target (``Jogging-1``,
+``Jogging-2``), as OTB-100 counts them. ``Dudek`` there is a 20-frame copy of the official 1,145 frames,
+kept as a smoke test for the loaders and not counted as a benchmark entry (:data:`SMOKE_TEST_ONLY`).
 They are research data with research-use terms: never copied into the repository, reached in place.
 """
 
@@ -13,7 +17,18 @@ from htnn.datasets._common import BenchmarkDataset
 from htnn.datasets.base import Sequence
 from htnn.datasets.sequence_folder import open_sequence
 
-__all__ = ["shared_root", "shared_weights", "dev_sequence_dirs", "dev_sequences", "DevData"]
+__all__ = [
+    "shared_root",
+    "shared_weights",
+    "dev_sequence_dirs",
+    "dev_sequence_entries",
+    "dev_sequences",
+    "DevData",
+    "SMOKE_TEST_ONLY",
+]
+
+#: Folders of ``../shared/data`` that are not benchmark entries (truncated copies kept for loader tests).
+SMOKE_TEST_ONLY = frozenset({"Dudek"})
 
 
 def shared_root() -> Path | None:
@@ -68,9 +83,30 @@ def dev_sequence_dirs(root: Path | None = None) -> list[Path]:
     return dirs
 
 
+def dev_sequence_entries(root: Path | None = None) -> list[tuple[str, Path, int | None]]:
+    """(sequence name, folder, target) of every benchmark entry: one per target of a multi-target
+    folder, the smoke-test copies left out."""
+    entries: list[tuple[str, Path, int | None]] = []
+    for folder in dev_sequence_dirs(root):
+        if folder.name in SMOKE_TEST_ONLY:
+            continue
+        targets = sorted(
+            int(p.name.split(".")[1])
+            for p in folder.glob("groundtruth_rect.*.txt")
+            if p.name.split(".")[1].isdigit()
+        )
+        if targets and not (folder / "groundtruth_rect.txt").is_file():
+            entries += [(f"{folder.name}-{k}", folder, k) for k in targets]
+        else:
+            entries.append((folder.name, folder, None))
+    return entries
+
+
 def dev_sequences(root: Path | None = None, names: list[str] | None = None) -> list[Sequence]:
     """The development sequences as :class:`Sequence` objects (optionally only ``names``)."""
-    seqs = [open_sequence(d) for d in dev_sequence_dirs(root)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        seqs = [open_sequence(folder, target=k) for _, folder, k in dev_sequence_entries(root)]
     if names:
         wanted = set(names)
         seqs = [s for s in seqs if s.name in wanted]
@@ -94,10 +130,9 @@ class DevData(BenchmarkDataset):
             root = (shared / "data") if shared is not None else Path("../shared/data")
         super().__init__(root)
         self._check_root()
-        for d in dev_sequence_dirs(self.root):
-            self._entries[d.name] = d
+        for name, folder, target in dev_sequence_entries(self.root):
+            self._entries[name] = (folder, target)
 
     def _load(self, name: str, entry: object) -> Sequence:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # Dudek's clipped range is expected here
-            return open_sequence(Path(str(entry)))
+        folder, target = entry  # type: ignore[misc]
+        return open_sequence(Path(folder), target=target)
