@@ -17,10 +17,19 @@ from htnn.experiments.common import (
     write_table,
 )
 
-__all__ = ["ABLATION_ROLES", "relative_change", "weighted_overall", "ablation_table", "run_ablation"]
+__all__ = [
+    "ABLATION_ROLES",
+    "NANOTRACK_ABLATION_ROLES",
+    "relative_change",
+    "weighted_overall",
+    "ablation_table",
+    "run_ablation",
+]
 
 #: Direct Hybrid, + representation-fusion, + estimation-fusion, full HTNN (the paper's column order).
 ABLATION_ROLES = ("cann_dh", "htnn_rep_only", "htnn_est_only", "htnn")
+#: The same steps over the NanoTrack branch.
+NANOTRACK_ABLATION_ROLES = ("cann_dh_nano", "htnn_nano_rep_only", "htnn_nano_est_only", "htnn_nano")
 KEYS = (("precision", "Pr"), ("success_rate", "SR"))
 
 
@@ -49,9 +58,13 @@ def weighted_overall(values: dict[str, dict[str, dict[str, float]]], counts: dic
     return out
 
 
-def ablation_table(values: dict[str, dict[str, dict[str, float]]], counts: dict[str, int]) -> Table:
+def ablation_table(
+    values: dict[str, dict[str, dict[str, float]]],
+    counts: dict[str, int],
+    roles: tuple[str, ...] = ABLATION_ROLES,
+) -> Table:
     """Rows per dataset + the weighted Overall row; Direct Hybrid absolute (%), others relative (%)."""
-    base, others = ABLATION_ROLES[0], ABLATION_ROLES[1:]
+    base, others = roles[0], roles[1:]
     header = ["Dataset", f"{LABELS[base]} Pr", f"{LABELS[base]} SR"] + [
         f"{LABELS[r]} {lab}" for r in others for _, lab in KEYS
     ]
@@ -74,18 +87,19 @@ def ablation_table(values: dict[str, dict[str, dict[str, float]]], counts: dict[
         rows.append(row)
         raw.append(
             [ds, counts.get(ds, sum(counts.values()))]
-            + [per[r][k] for r in ABLATION_ROLES for k, _ in KEYS]
+            + [per[r][k] for r in roles for k, _ in KEYS]
             + [rel[r][k] for r in others for k, _ in KEYS]
         )
-    raw_header = ["dataset", "sequences"] + [f"{r}_{k}" for r in ABLATION_ROLES for k, _ in KEYS]
+    raw_header = ["dataset", "sequences"] + [f"{r}_{k}" for r in roles for k, _ in KEYS]
     raw_header += [f"{r}_{k}_rel" for r in others for k, _ in KEYS]
     return Table(
         header,
         rows,
         bold,
-        caption="Ablation: Direct Hybrid (CANN^DH) absolute Pr/SR in %, the other columns relative change.",
+        caption=f"Ablation: Direct Hybrid ({LABELS[base]}) absolute Pr/SR in %, the others relative change.",
         notes=[
-            "Representation-fusion: CANN drive I_ext (SPEC 6); estimation-fusion: decode S_H (SPEC 7).",
+            "Representation-fusion: the CANN driven by I_ext; estimation-fusion: the estimate decoded from "
+            "S_H.",
             "Overall: video-number-weighted average of each model's absolute Pr/SR over the datasets, "
             "then the relative change against Direct Hybrid.",
         ],
@@ -94,28 +108,27 @@ def ablation_table(values: dict[str, dict[str, dict[str, float]]], counts: dict[
     )
 
 
-def run_ablation(ctx: ExperimentContext) -> ExperimentResult:
-    """The ablation table over every benchmark of the context."""
-    out = ctx.dir("ablation")
-    specs, metrics = run_roles(ctx, ABLATION_ROLES)
+def run_ablation(
+    ctx: ExperimentContext, roles: tuple[str, ...] = ABLATION_ROLES, name: str = "ablation"
+) -> ExperimentResult:
+    """The ablation table over every benchmark of the context (``roles``: Direct Hybrid first, the full
+    hybrid last), written under ``OUT/name``."""
+    out = ctx.dir(name)
+    specs, metrics = run_roles(ctx, roles)
     groups = ctx.row_groups()
     values = {
         label: {
-            r: {k: mean_metric([metrics[(r, sel.name)][n] for n in names], k) for k, _ in KEYS}
-            for r in ABLATION_ROLES
+            r: {k: mean_metric([metrics[(r, sel.name)][n] for n in names], k) for k, _ in KEYS} for r in roles
         }
         for label, sel, names in groups
     }
     counts = {label: len(names) for label, _, names in groups}
-    table = ablation_table(values, counts)
-    md = write_table(out, "ablation", table)
+    table = ablation_table(values, counts, roles)
+    md = write_table(out, name, table)
     overall = weighted_overall(values, counts)
-    write_json(out / "ablation.json", {"values": values, "counts": counts, "overall": overall})
-    write_config(
-        out, ctx.base_config("ablation", [(specs[r], sel) for r in ABLATION_ROLES for sel in ctx.selections])
-    )
-    order = sorted(ABLATION_ROLES, key=lambda r: -np.nan_to_num(overall[r]["precision"], nan=-1))
+    write_json(out / f"{name}.json", {"values": values, "counts": counts, "overall": overall})
+    write_config(out, ctx.base_config(name, [(specs[r], sel) for r in roles for sel in ctx.selections]))
+    order = sorted(roles, key=lambda r: -np.nan_to_num(overall[r]["precision"], nan=-1))
     notes = ["Overall Pr ordering: " + " > ".join(LABELS[r] for r in order)]
-    return ExperimentResult(
-        "ablation", "Ablation study", out, [md], [], notes, {"values": values, "overall": overall}
-    )
+    title = "Ablation study" if roles == ABLATION_ROLES else f"Ablation study over {LABELS[roles[-1]]}"
+    return ExperimentResult(name, title, out, [md], [], notes, {"values": values, "overall": overall})

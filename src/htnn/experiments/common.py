@@ -47,6 +47,7 @@ __all__ = [
     "LABELS",
     "LATEX_LABELS",
     "HYBRID_ROLES",
+    "NANOTRACK_ROLES",
     "Selection",
     "ExperimentContext",
     "ExperimentResult",
@@ -70,6 +71,13 @@ LABELS: dict[str, str] = {
     "cann_m": "CANN^M",
     "htnn_rep_only": "W/ Representation-fusion",
     "htnn_est_only": "W/ Estimation-fusion",
+    "htnn_adaptive": "HTNN adaptive",
+    "nanotrack": "ANN^NanoTrack",
+    "htnn_nano": "HTNN^NanoTrack",
+    "cann_dh_nano": "CANN^DH-NanoTrack",
+    "htnn_nano_rep_only": "W/ Representation-fusion (NanoTrack)",
+    "htnn_nano_est_only": "W/ Estimation-fusion (NanoTrack)",
+    "htnn_adaptive_nano": "HTNN adaptive (NanoTrack)",
 }
 LATEX_LABELS: dict[str, str] = {
     "htnn": r"\textbf{HTNN}",
@@ -81,8 +89,11 @@ LATEX_LABELS: dict[str, str] = {
     "htnn_rep_only": r"\textbf{W/ Representation-fusion}",
     "htnn_est_only": r"\textbf{W/ Estimation-fusion}",
 }
-#: Trackers of the HTNN family (one pipeline; the SiamFC weights and ``--set`` parameters apply).
-HYBRID_ROLES = ("htnn", "siamfc", "cann_m", "cann_dh", "htnn_rep_only", "htnn_est_only")
+#: Trackers of the HTNN family over SiamFC (one pipeline; the SiamFC weights and ``--set`` parameters apply).
+HYBRID_ROLES = ("htnn", "siamfc", "cann_m", "cann_dh", "htnn_rep_only", "htnn_est_only", "htnn_adaptive")
+#: NanoTrack and the family over it: the bundled NanoTrack network; SiamFC's weights and --set do not apply.
+NANOTRACK_ROLES = ("nanotrack", "htnn_nano", "cann_dh_nano", "htnn_nano_rep_only", "htnn_nano_est_only")
+NANOTRACK_ROLES = (*NANOTRACK_ROLES, "htnn_adaptive_nano")
 
 
 @dataclass(frozen=True)
@@ -124,7 +135,7 @@ def canonical_params(spec: TrackerSpec, defaults: dict[str, Any] | None = None) 
     if not spec.params:
         return spec
     kept: dict[str, Any] = {}
-    if spec.factory is None and spec.name in HYBRID_ROLES:
+    if spec.factory is None and (spec.name in HYBRID_ROLES or spec.name in NANOTRACK_ROLES[1:]):
         from htnn.trackers.registry import make_config
 
         base = make_config(spec.name)
@@ -302,6 +313,8 @@ class ExperimentContext:
             fac = self.factories[role]
             merged = {**self.params, **params} if role in HYBRID_ROLES else dict(params)
             return canonical_params(TrackerSpec(role, fac, merged, None))
+        if role in NANOTRACK_ROLES:
+            return canonical_params(TrackerSpec(role, None, dict(params), None))
         if role == "flynet":
             if not self.flynet_weights:
                 return None
