@@ -58,7 +58,7 @@ def test_grid_cells_map_to_the_native_cells_and_image_positions(network) -> None
     k = int(c) + 5 * 2
     assert frame.S_A.max() == pytest.approx(1.0)
     assert frame.score[k, k] == pytest.approx(float(native.score[10, 10]), abs=1e-5)
-    assert frame.R[k, k] == pytest.approx(0.25 * float(native.logit[10, 10]), abs=1e-4)
+    assert frame.R[k, k] == pytest.approx(0.72 * float(native.logit[10, 10]), abs=1e-4)
 
 
 def test_r_is_signed_like_siamfcs_and_the_box_comes_from_the_regression(network) -> None:

@@ -62,8 +62,10 @@ class NanoTrackParams:
             bicubically by this odd factor and cut symmetric about the search centre
             (:class:`htnn.nanotrack.grid.NanoGridBranch`): 5, the paper's factor, gives 75 x 75 cells.
         logit_scale: the hybrid trackers only: the raw response R that drives the CANN is this times the
-            target-minus-background logit (negative on background, as SiamFC's R with its output bias);
-            set on the generated benchmark so that R's scale matches the original SiamFC network's.
+            target-minus-background logit (negative on background, as SiamFC's R with its output bias).
+            0.72 puts R's typical peak where the original SiamFC network's is, so the paper's fusion
+            weights nu_A, nu_AM act at the target as they did there: on 40 sequences of the generated
+            validation split the median peak is 6.01 for SiamFC (R) and 8.39 for NanoTrack (logit; ``tools/response_scale.py``).
     """
 
     exemplar_size: int = 127
@@ -81,7 +83,7 @@ class NanoTrackParams:
     snap_initial_box: bool = True
     integer_boxes: bool = True
     response_up: int = 5
-    logit_scale: float = 0.25
+    logit_scale: float = 0.72
 
     def __post_init__(self) -> None:
         for f in fields(self):
