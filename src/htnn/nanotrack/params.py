@@ -65,7 +65,8 @@ class NanoTrackParams:
             target-minus-background logit (negative on background, as SiamFC's R with its output bias).
             0.72 puts R's typical peak where the original SiamFC network's is, so the paper's fusion
             weights nu_A, nu_AM act at the target as they did there: on 40 sequences of the generated
-            validation split the median peak is 6.01 for SiamFC (R) and 8.39 for NanoTrack (logit; ``tools/response_scale.py``).
+            validation split the median peak is 6.01 for SiamFC (R) and 8.39 for NanoTrack (logit;
+            ``tools/response_scale.py``).
     """
 
     exemplar_size: int = 127
