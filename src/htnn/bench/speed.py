@@ -20,7 +20,7 @@ from tqdm import tqdm
 from htnn.datasets.base import Sequence, read_frame
 from htnn.evaluation.metrics import evaluate_sequence
 
-__all__ = ["run_speed_benchmark", "format_speed_table", "time_trackers_on_sequence"]
+__all__ = ["run_speed_benchmark", "format_speed_table", "stage_table", "time_trackers_on_sequence"]
 
 
 def time_trackers_on_sequence(
@@ -57,6 +57,7 @@ def run_speed_benchmark(
     threads: int | None = None,
     overrides: dict[str, Any] | None = None,
     variants: SequenceABC[tuple[str, str, dict[str, Any]]] = (),
+    stages: bool = False,
 ) -> list[dict]:
     """Records ``{"tracker", "precision", "fps", "success_rate", "dtype", "frames", "seconds", ...}``.
 
@@ -69,12 +70,14 @@ def run_speed_benchmark(
     network's arithmetic (bf16, fp32 or int8 for SiamFC; NanoTrack's networks run fp32, once whatever
     ``precisions`` asks), ``fps`` tracked frames (after the first) per second, end to end (crops, network,
     CANN, fusion; not frame decoding). Sequences default to the real ones of ``../shared/data``. All
-    trackers and precisions run interleaved frame by frame.
+    trackers and precisions run interleaved frame by frame. ``stages``: each record also gets
+    ``"stages"``, milliseconds per tracked frame of each stage of :data:`htnn.stages.STAGES`.
     """
     from htnn.datasets.devdata import dev_sequences, shared_weights
     from htnn.datasets.registry import open_sequence
     from htnn.evaluation.runner import require_unique_labels
     from htnn.siamfc.network import resolve_precision
+    from htnn.stages import StageClock
     from htnn.trackers.names import ANN_TRACKERS, NANOTRACK_VARIANTS
     from htnn.trackers.registry import build_tracker
 
@@ -100,12 +103,16 @@ def run_speed_benchmark(
     def build(label: str, dtype: str) -> Any:
         name, params = setups[label]
         params = {**(overrides or {}), **params}
+        params.pop("precision", None)  # the benchmark's own --precision decides
         if name in nano:  # NanoTrack's own (bundled) network; SiamFC's weights and precision do not apply
-            params.pop("precision", None)
             return build_tracker(name, **params)
         return build_tracker(name, weights=weights, precision=dtype, **params)
 
     built = {f"{label}|{dtype}": build(label, dtype) for label, dtype in keys}
+    clocks = {k: StageClock() for k in built}
+    if stages:
+        for k, tracker in built.items():
+            tracker.attach_clock(clocks[k])
     frames = 0
     seconds = dict.fromkeys(built, 0.0)
     prec: dict[str, list[float]] = {k: [] for k in built}
@@ -137,6 +144,8 @@ def run_speed_benchmark(
         )
         if label not in trackers:  # a variant
             records[-1].update(base=setups[label][0], params=setups[label][1])
+        if stages:
+            records[-1]["stages"] = {s: 1e3 * v / max(frames, 1) for s, v in clocks[k].seconds.items()}
     return records
 
 
@@ -161,4 +170,24 @@ def format_speed_table(records: list[dict], baseline: str = "siamfc") -> str:
             f"{r['tracker']:>{width}} {r['dtype']:>5} {r['fps']:>7.1f} {r['precision']:>6.3f} "
             f"{r['success_rate']:>6.3f} {r['frames']:>7d} {extra:>15}{setting}"
         )
+    if any("stages" in r for r in records):
+        lines += ["", stage_table(records)]
+    return "\n".join(lines)
+
+
+def stage_table(records: list[dict]) -> str:
+    """Milliseconds per frame of each stage per tracker, and the share of the frame outside the network."""
+    from htnn.stages import STAGES
+
+    width = max(16, *(len(r["tracker"]) for r in records))
+    head = " ".join(f"{s:>7}" for s in STAGES)
+    lines = [f"{'ms per frame':>{width}} {'dtype':>5} {head} {'total':>7} {'not net':>8}"]
+    for r in records:
+        st = r.get("stages")
+        if not st:
+            continue
+        total = sum(st.values())
+        outside = (total - st.get("network", 0.0)) / total if total > 0 else float("nan")
+        cells = " ".join(f"{st.get(s, 0.0):>7.2f}" for s in STAGES)
+        lines.append(f"{r['tracker']:>{width}} {r['dtype']:>5} {cells} {total:>7.2f} {outside:>8.1%}")
     return "\n".join(lines)

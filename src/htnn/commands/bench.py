@@ -47,6 +47,12 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     s.add_argument("--json", type=Path, default=None, help="write records {tracker, precision, fps, ...}")
+    s.add_argument(
+        "--stages",
+        action="store_true",
+        help="also time each stage of a frame (crops, network, maps, motion, CANN, fusion, move) and print "
+        "the share of the frame spent outside the network",
+    )
     s.add_argument("--set", dest="overrides", action="append", default=[], metavar="PARAM=VALUE")
     s.add_argument(
         "--variant",
@@ -117,6 +123,7 @@ def run_speed(args: argparse.Namespace) -> int:
             threads=args.threads,
             overrides=overrides,
             variants=variants,
+            stages=args.stages,
         )
     except ValueError as exc:
         raise SystemExit(f"htnn bench speed: {exc}") from None

@@ -18,7 +18,9 @@ def parse_trackers(
     tokens: list[str], params: dict, weights: str | None, variants: list[str] | None = None
 ) -> list:
     """Tracker tokens: a registry name (``htnn``), an import path (``pkg.mod:factory``) or
-    ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``.
+    ``LABEL=TARGET`` to name the result directory; every tracker gets the same ``params`` and ``weights``,
+    except NanoTrack's trackers: they take a weights folder only (a SiamFC checkpoint file is not
+    theirs, so they keep their bundled network) and not SiamFC's own parameters (``precision``, ...).
     ``variants`` (``LABEL=NAME:P=V,...``, see ``parse_variant``) add registry trackers under their own
     labels, their parameters over ``params`` (``run_evaluation`` refuses a label given twice)."""
     from htnn.evaluation.specs import TrackerSpec, parse_variant
@@ -26,7 +28,8 @@ def parse_trackers(
     specs = []
     for text in variants or ():
         label, name, own = parse_variant(text)
-        specs.append(TrackerSpec(label, None, {**params, **own}, weights, base=name))
+        shared, branch_weights = _for_branch(name, params, weights)
+        specs.append(TrackerSpec(label, None, {**shared, **own}, branch_weights, base=name))
     for tok in tokens:
         label, sep, target = tok.partition("=")
         if not sep:
@@ -36,8 +39,27 @@ def parse_trackers(
         elif label:
             raise ValueError(f"a tracker label needs an import path target 'mod:factory', got {tok!r}")
         else:
-            specs.append(TrackerSpec(target, None, dict(params), weights))
+            shared, branch_weights = _for_branch(target, params, weights)
+            specs.append(TrackerSpec(target, None, shared, branch_weights))
     return specs
+
+
+def _for_branch(name: str, params: dict, weights: str | None) -> tuple[dict, str | None]:
+    """The shared ``--set`` parameters and ``--weights`` as the registry tracker ``name`` takes them."""
+    import dataclasses
+    from pathlib import Path
+
+    from htnn.trackers.names import ANN_TRACKERS, NANOTRACK_VARIANTS
+
+    if name not in NANOTRACK_VARIANTS and name not in ANN_TRACKERS:
+        return dict(params), weights
+    from htnn.nanotrack.params import NanoTrackParams
+    from htnn.siamfc.branch import SiamFCParams
+
+    siamfc_only = {f.name for f in dataclasses.fields(SiamFCParams)}
+    siamfc_only -= {f.name for f in dataclasses.fields(NanoTrackParams)}
+    own = {k: v for k, v in params.items() if k not in siamfc_only}
+    return own, weights if weights is not None and Path(weights).is_dir() else None
 
 
 FORCE_HELP = (
@@ -127,7 +149,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="a registry tracker under its own label with its own parameters (over --set), repeatable: "
         "e.g. --variant steps=htnn_adaptive:adapt_steps=true runs beside --trackers htnn_adaptive",
     )
-    p.add_argument("--weights", default=None, help="SiamFC checkpoint (.pth) passed to every tracker")
+    p.add_argument(
+        "--weights",
+        default=None,
+        help="SiamFC checkpoint (.pth) for the SiamFC-based trackers (default: the bundled one); a folder of "
+        "NanoTrack files for the NanoTrack trackers (default: the bundled network)",
+    )
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--sequences", type=_csv_list, default=None, help="comma-separated subset of sequences")
     add_backend_arguments(p)

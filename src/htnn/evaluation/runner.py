@@ -91,10 +91,19 @@ _SEED_RANGE = (-(2**63), 2**63 - 1)
 
 
 def _resolve_registry_weights(trackers: list[TrackerSpec]) -> list[TrackerSpec]:
-    """Pin registry trackers' default weights ($HTNN_WEIGHTS or bundled) to a concrete path."""
+    """Pin registry trackers' default SiamFC weights ($HTNN_WEIGHTS or bundled) to a concrete path (so
+    the config hash records them); NanoTrack's trackers keep their own bundled network."""
+    from htnn.trackers.names import ANN_TRACKERS, NANOTRACK_VARIANTS
+
+    nanotrack = {*NANOTRACK_VARIANTS, *ANN_TRACKERS}
     out = []
     for spec in trackers:
-        if spec.factory is None and spec.weights is None:
+        if spec.factory is None and spec.weights is None and spec.name in nanotrack:
+            from htnn.nanotrack.weights import BUNDLED_DIR
+
+            out.append(dataclasses.replace(spec, weights=str(BUNDLED_DIR)))
+            continue
+        if spec.factory is None and spec.weights is None and spec.name != "flynet":
             try:
                 from htnn.weights import resolve_weights
 

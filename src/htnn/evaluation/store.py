@@ -90,10 +90,18 @@ def json_text(obj: Any) -> str:
 
 
 def weights_sha256(path: str | os.PathLike | None) -> str | None:
-    """sha256 of a weights file; None when no file is given or it does not exist."""
-    if path is None or not Path(path).is_file():
+    """sha256 of a weights file, or of a weights folder's files (name and digest of each, sorted: NanoTrack's
+    published layout); None when nothing is given or it does not exist."""
+    if path is None:
         return None
-    return sha256_file(path)
+    p = Path(path)
+    if p.is_dir():
+        files = sorted(f for f in p.iterdir() if f.is_file() and not f.name.startswith("."))
+        listing = "".join(f"{f.name}\t{sha256_file(f)}\n" for f in files)
+        return hashlib.sha256(listing.encode()).hexdigest()
+    if not p.is_file():
+        return None
+    return sha256_file(p)
 
 
 def _resolved(spec: TrackerSpec) -> dict[str, Any] | None:

@@ -29,6 +29,7 @@ import numpy as np
 from htnn.nanotrack.network import NanoTrackNetwork
 from htnn.nanotrack.params import NanoTrackParams
 from htnn.nanotrack.tracker import NanoFrame, NanoTrackBranch
+from htnn.stages import NO_CLOCK
 
 __all__ = ["NanoGridFrame", "NanoGridBranch", "SCORE_LLR_NANOTRACK"]
 
@@ -69,6 +70,7 @@ class NanoGridBranch:
     def __init__(self, network: NanoTrackNetwork, params: NanoTrackParams | None = None) -> None:
         self.params = params or NanoTrackParams()
         self.nano = NanoTrackBranch(network, self.params)
+        self.clock = NO_CLOCK
         p = self.params
         self.n = p.grid
         self.up = p.response_up
@@ -104,7 +106,16 @@ class NanoGridBranch:
 
     # --- one frame --------------------------------------------------------------------------------
     def respond(self, image: np.ndarray) -> NanoGridFrame:
-        native = self.nano.respond(image)
+        nano = self.nano
+        with self.clock("crops"):
+            region = nano.search_region(image)
+        with self.clock("network"):
+            cls, reg = nano.network.respond(nano.template, nano.network.search(region.crop))
+        with self.clock("maps"):
+            native = nano.frame_from_outputs(cls, reg, region)
+            return self._grid_maps(native)
+
+    def _grid_maps(self, native: NanoFrame) -> NanoGridFrame:
         decision = _upsample(native.decision, self.up, self._cut)
         return NanoGridFrame(
             R=self.params.logit_scale * _upsample(native.logit, self.up, self._cut),

@@ -34,6 +34,7 @@ from htnn.nanotrack.scoring import (
     size_function,
     target_probability,
 )
+from htnn.stages import NO_CLOCK, StageClock
 from htnn.trackers.base import Tracker
 
 __all__ = ["NanoFrame", "SearchRegion", "NanoTrackBranch", "NanoTrackTracker"]
@@ -321,13 +322,25 @@ class NanoTrackTracker(Tracker):
         self.branch = NanoTrackBranch(network or load_network(engine, threads=threads), params)
         self.last_frame: NanoFrame | None = None
         self.tracking_score = float("nan")
+        self.clock = NO_CLOCK
+
+    def attach_clock(self, clock: StageClock) -> None:
+        """Time this tracker's stages (crops, network, maps, move) on ``clock`` from now on."""
+        self.clock = clock
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         self.branch.init(image, box)
 
     def update(self, image: np.ndarray) -> np.ndarray:
-        frame = self.branch.respond(image)
-        loc = frame.best_cell()
+        branch = self.branch
+        with self.clock("crops"):
+            region = branch.search_region(image)
+        with self.clock("network"):
+            cls, reg = branch.network.respond(branch.template, branch.network.search(region.crop))
+        with self.clock("maps"):
+            frame = branch.frame_from_outputs(cls, reg, region)
+            loc = frame.best_cell()
         self.last_frame = frame
         self.tracking_score = float(frame.decision[loc])
-        return self.branch.apply(loc, frame)
+        with self.clock("move"):
+            return branch.apply(loc, frame)

@@ -22,6 +22,7 @@ from htnn.boxes import box_from_centre, centre_from_box
 from htnn.fusion import hann_window, normalise_ann_response
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.siamfc.network import SiamNet, resolve_precision
+from htnn.stages import NO_CLOCK
 from htnn.validation import check_integer, check_number
 
 __all__ = ["SiamFCParams", "AnnFrame", "SiamFCBranch"]
@@ -116,6 +117,7 @@ class SiamFCBranch:
     """The SiamFC state of one tracked object: template features, centre, size."""
 
     def __init__(self, net: SiamNet, params: SiamFCParams | None = None) -> None:
+        self.clock = NO_CLOCK  # a htnn.stages.StageClock times the frame's stages
         self.params = params or SiamFCParams()
         self.net = net.prepare_inference(self.params.precision)
         p = self.params
@@ -161,15 +163,23 @@ class SiamFCBranch:
     def respond(self, image: np.ndarray) -> AnnFrame:
         """Responses for the three scales around the current centre; selects the scale (Eq. scale_select)."""
         p = self.params
-        crops = np.stack(
-            [
-                crop_and_resize(image, self.center, self.x_sz * f, p.instance_sz, self.avg_color)
-                for f in self.scale_factors
-            ]
-        )
-        xt = torch.from_numpy(crops).permute(0, 3, 1, 2)
-        feats = self.net.features(xt)
-        raw = self.net.response(self.kernel, feats)[:, 0].numpy().astype(np.float64)  # S x 17 x 17
+        with self.clock("crops"):
+            crops = np.stack(
+                [
+                    crop_and_resize(image, self.center, self.x_sz * f, p.instance_sz, self.avg_color)
+                    for f in self.scale_factors
+                ]
+            )
+        with self.clock("network"):
+            xt = torch.from_numpy(crops).permute(0, 3, 1, 2)
+            feats = self.net.features(xt)
+            raw = self.net.response(self.kernel, feats)[:, 0].numpy().astype(np.float64)  # S x 17 x 17
+        with self.clock("maps"):
+            return self._maps(raw)
+
+    def _maps(self, raw: np.ndarray) -> AnnFrame:
+        """The raw responses (S x 17 x 17) upsampled onto the grid, the scale chosen, S_A."""
+        p = self.params
         ups = np.stack([cv2.resize(r, (self.n, self.n), interpolation=cv2.INTER_CUBIC) for r in raw])
         ups *= self.penalties[:, None, None]
         peak_scores = ups.reshape(ups.shape[0], -1).max(axis=1)

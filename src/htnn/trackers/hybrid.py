@@ -37,6 +37,7 @@ from htnn.fusion import (
 )
 from htnn.images import as_rgb, to_gray
 from htnn.siamfc.branch import SiamFCParams
+from htnn.stages import NO_CLOCK, StageClock
 from htnn.trackers.base import Tracker, validate_box
 from htnn.validation import check_integer
 
@@ -156,6 +157,12 @@ class HybridTracker(Tracker):
         self.branch = branch
         self.cann = CANN(self.config.cann, dtype=torch.float32) if self.config.uses_cann else None
         self.diagnostics: list[FrameDiagnostics] = []
+        self.clock = NO_CLOCK
+
+    def attach_clock(self, clock: StageClock) -> None:
+        """Time this tracker's stages (and its ANN branch's) on ``clock`` from now on."""
+        self.clock = clock
+        self.branch.clock = clock
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         image = as_rgb(image)
@@ -184,11 +191,15 @@ class HybridTracker(Tracker):
         self._observe_ann(image, f)
         if self.cann is not None:
             if self.config.uses_motion:
-                f.M = self._motion_cue(image, f)
-            f.I_ext = self._drive(f)
-            self._cann_step(f)
-        f.loc = self._decode(f)
-        box = self._move(f)
+                with self.clock("motion"):
+                    f.M = self._motion_cue(image, f)
+            with self.clock("cann"):
+                f.I_ext = self._drive(f)
+                self._cann_step(f)
+        with self.clock("fusion"):
+            f.loc = self._decode(f)
+        with self.clock("move"):
+            box = self._move(f)
         if self.record:
             self.diagnostics.append(self._diagnose(f, box))
         return box
