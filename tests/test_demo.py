@@ -17,27 +17,30 @@ def test_demo_writes_tables_plots_and_video(tmp_path: Path, capsys: pytest.Captu
     weights = tmp_path / "w.pth"
     torch.save(SiamNet().state_dict(), weights)
     out = tmp_path / "demo"
-    rc = main(
-        [
-            "demo",
-            "--out",
-            str(out),
-            "--data",
-            str(tmp_path / "data"),
-            "--weights",
-            str(weights),
-            "--sequences",
-            "2",
-            "--frames",
-            "8",
-            "--workers",
-            "1",
-            "--no-progress",
-        ]
-    )
+    with pytest.warns(UserWarning, match="was trained on SiamFC"):  # random weights, the bundled head
+        rc = main(
+            [
+                "demo",
+                "--out",
+                str(out),
+                "--data",
+                str(tmp_path / "data"),
+                "--weights",
+                str(weights),
+                "--sequences",
+                "2",
+                "--frames",
+                "8",
+                "--workers",
+                "1",
+                "--no-progress",
+            ]
+        )
     assert rc == 0
     printed = capsys.readouterr().out
     assert "HTNN" in printed and "SiamFC" in printed and str(out.resolve()) in printed
+    closing = printed.split("[4/4]")[1].split("wrote everything under")[0].splitlines()[1:]
+    assert "Overall on generated (GOT-10k layout)" in closing and max(map(len, closing)) <= 100
     for name in ("precision_plots.png", "success_plots.png"):
         assert (out / name).stat().st_size > 1000
     assert list((out / "ablation").glob("*.md")) and list((out / "drift").glob("*.png"))

@@ -278,7 +278,7 @@ def test_a_second_run_on_a_busy_folder_is_refused_and_cannot_force(data, tmp_pat
 def test_concurrent_plots_of_one_path_all_succeed(tmp_path):
     """Plots go through a unique temporary file each: many writers of one path never collide."""
     from htnn.evaluation.metrics import CE_THRESHOLDS
-    from htnn.evaluation.reports import plot_curves
+    from htnn.evaluation.reports import curves_figure, save_curves
 
     path = tmp_path / "precision_plots.png"
     curves = {"a": (np.linspace(0, 1, len(CE_THRESHOLDS)), 0.5)}
@@ -286,7 +286,7 @@ def test_concurrent_plots_of_one_path_all_succeed(tmp_path):
 
     def plot() -> None:
         try:
-            plot_curves(path, CE_THRESHOLDS, curves, "x", "y", "t")
+            save_curves(curves_figure(CE_THRESHOLDS, curves, "x", "y", "t", "Pr@20px"), path)
         except BaseException as exc:  # collected: the test reports every failure
             errors.append(exc)
 

@@ -220,6 +220,13 @@ def test_benchmark_layout_loader_and_cache(tmp_path):
     assert ds[names[0]].extra["absence"].sum() > 0
     attrs = read_attributes(tmp_path, "test")
     assert attrs[names[0]]["out_of_view"] == 1 and attrs[names[2]]["camera_motion"] == 1
+    # tables name it as generated, not after the GOT-10k layout it is read with; its key stays got10k
+    from htnn.datasets.generator import GENERATED_BENCHMARK_LABEL
+    from htnn.evaluation.specs import DatasetSpec
+
+    spec = DatasetSpec("got10k", str(tmp_path), {"subset": "test"})
+    assert spec.display_name == GENERATED_BENCHMARK_LABEL and spec.name == "got10k"
+    assert DatasetSpec("got10k", str(tmp_path / "test")).display_name == "got10k"
     manifest = json.loads((tmp_path / "manifest.json").read_text())
     section = manifest["splits"]["test"]
     assert section["config"]["seed"] == 4 and set(section["sequences"]) == set(names)

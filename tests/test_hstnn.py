@@ -32,7 +32,6 @@ from htnn.training.scaffold import parameter_digest
 
 from conftest import check_pinned_digest
 
-REAL_WEIGHTS = Path("/work/shared/weights/siamfc_original/siamfc_alexnet_original.pth")
 # Small crops keep training cheap: 87 / 119 crops give 1 x 1 exemplar features, 5 x 5 responses, a
 # 25-cell grid; one scale (the CLI test runs the default 127 / 255 crops and three scales).
 TINY = dict(exemplar_sz=87, instance_sz=119, scale_num=1, progress=False, device="cpu", num_workers=0)
@@ -284,12 +283,10 @@ def test_tracker_runs_end_to_end_and_resets(siamfc_file: Path, tmp_path: Path) -
 
 
 @pytest.mark.shared
-def test_tracker_with_the_original_siamfc_weights(tmp_path: Path) -> None:
-    if not REAL_WEIGHTS.is_file():
-        pytest.skip(f"original SiamFC weights not present at {REAL_WEIGHTS}")
+def test_tracker_with_the_original_siamfc_weights(tmp_path: Path, original_weights: Path) -> None:
     torch.manual_seed(0)
-    head = save_hstnn_head(HSTNNHead(), tmp_path / "h.pth", REAL_WEIGHTS)
-    tracker = build_tracker("hstnn", weights=REAL_WEIGHTS, head=head)
+    head = save_hstnn_head(HSTNNHead(), tmp_path / "h.pth", original_weights)
+    tracker = build_tracker("hstnn", weights=original_weights, head=head)
     frames, boxes = make_frames(6)
     out, _ = tracker.track(frames, boxes[0])
     assert out.shape == (6, 4) and np.isfinite(out).all()

@@ -376,12 +376,16 @@ SHARED_OTB = Path(__file__).resolve().parents[2] / "shared" / "data" / "OTB"
 
 @pytest.mark.shared
 def test_real_otb_loader_with_a_fake_tracker(tmp_path):
+    """The development copy of Dudek holds 20 of the official 1145 frames: the loader clips it and says
+    so (the warning is expected here and checked, so the test prints no path of this machine)."""
     if not (SHARED_OTB / "Dudek").is_dir():
-        pytest.skip(f"shared data not found at {SHARED_OTB}")
-    pytest.importorskip("htnn.datasets.registry")
+        pytest.skip("../shared/data/OTB not present (a fresh clone has no shared data)")
+    from htnn.datasets import LayoutWarning
+
     spec = DatasetSpec("otb", str(SHARED_OTB))
-    s = run_evaluation(spec, [TrackerSpec("constant", T.constant)], tmp_path, sequences=["Dudek"],
-                       progress=False, plots=False)  # fmt: skip
+    with pytest.warns(LayoutWarning, match=r"Dudek.*only 20 have both an image and a box"):
+        s = run_evaluation(spec, [TrackerSpec("constant", T.constant)], tmp_path, sequences=["Dudek"],
+                           progress=False, plots=False)  # fmt: skip
     c = s["trackers"]["constant"]
     assert c["sequences"] == 1 and c["frames"] == 20 and 0 <= c["success_rate"] <= 1
     assert len(_lines(tmp_path / "results" / "constant" / "Dudek.txt")) == 20

@@ -2,8 +2,9 @@
 
 1. Generates (or reuses a cached copy of) the ``demo`` preset of the generated benchmark (GOT-10k layout).
 2. Runs HTNN and every baseline that has bundled weights over it, in parallel, resumably.
-3. Prints the paper-style overall table (Pr, SR, VNE) and writes precision/success plots, the ablation
-   table, the drift curves and one annotated video under the output folder, which it names at the end.
+3. Writes the paper-style overall and ablation tables, precision/success plots, the drift curves and one
+   annotated video under the output folder, then prints a terminal-width summary of the tables and notes
+   in plain words, and names the folder.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["ASSETS", "bundled", "default_cache", "run_demo"]
+__all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo"]
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED = {
@@ -57,52 +58,49 @@ def _annotated_video(weights: str, seq: Any, path: Path, fps: float) -> Path | N
 
 
 def _curve_plots(ctx: Any, roles: tuple[str, ...], out: Path) -> list[Path]:
-    """Precision (0-50 px) and success (IoU 0-1) plots of every role, toolkit style, AUC in the legend."""
-    from htnn.evaluation.metrics import CE_THRESHOLDS, IOU_THRESHOLDS, absent_mask, evaluate_sequence
-    from htnn.experiments.common import LABELS, pyplot, save_figure
+    """Precision (0-50 px) and success (IoU 0-1) plots of every role, toolkit style, each legend naming
+    its score (Pr@20px, AUC): the eval report's plots with the paper's tracker names."""
+    from htnn.evaluation.metrics import absent_mask, evaluate_sequence
+    from htnn.evaluation.reports import plot_precision_and_success
+    from htnn.experiments.common import LABELS
 
-    plt = pyplot()
     sel = ctx.selections[0]
-    curves: dict[str, tuple[np.ndarray, np.ndarray, float, float]] = {}
+    precision: dict[str, tuple[np.ndarray, float]] = {}
+    success: dict[str, tuple[np.ndarray, float]] = {}
     for role in roles:
         spec = ctx.spec(role)
         if spec is None:
             continue
-        pcs, scs, aucs, precs = [], [], [], []
+        metrics = []
         for name in sel.names():
             seq = sel.dataset.sequence(name)
-            m = evaluate_sequence(
-                ctx.cache.boxes(spec, sel, name), seq.boxes, absent=absent_mask(seq), skip_first=True
-            )
-            pcs.append(m.precision_curve)
-            scs.append(m.success_curve)
-            aucs.append(m.auc)
-            precs.append(m.precision)
-        curves[role] = (
-            np.nanmean(pcs, 0),
-            np.nanmean(scs, 0),
-            float(np.nanmean(aucs)),
-            float(np.nanmean(precs)),
+            boxes = ctx.cache.boxes(spec, sel, name)
+            metrics.append(evaluate_sequence(boxes, seq.boxes, absent=absent_mask(seq), skip_first=True))
+        label = LABELS.get(role, role)
+        precision[label] = (
+            np.nanmean([m.precision_curve for m in metrics], 0),
+            float(np.nanmean([m.precision for m in metrics])),
         )
-    paths = []
-    for kind in ("precision", "success"):
-        fig, ax = plt.subplots(figsize=(5.5, 4.2))
-        order = sorted(curves, key=lambda r: -(curves[r][3] if kind == "precision" else curves[r][2]))
-        for role in order:
-            pc, sc, auc_, pr = curves[role]
-            label = LABELS.get(role, role)
-            if kind == "precision":
-                ax.plot(CE_THRESHOLDS, pc, label=f"{label} [{pr:.3f}]")
-            else:
-                ax.plot(IOU_THRESHOLDS, sc, label=f"{label} [{auc_:.3f}]")
-        if kind == "precision":
-            ax.set(xlabel="location error threshold (px)", ylabel="precision", title="Precision plots (demo)")
-        else:
-            ax.set(xlabel="overlap threshold", ylabel="success rate", title="Success plots (demo)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right" if kind == "precision" else "lower left")
-        paths.append(save_figure(fig, out / f"{kind}_plots.png"))
-    return paths
+        success[label] = (
+            np.nanmean([m.success_curve for m in metrics], 0),
+            float(np.nanmean([m.auc for m in metrics])),
+        )
+    return plot_precision_and_success(out, precision, success, sel.label)
+
+
+def closing_summary(results: list[Any], notes: list[str]) -> str:
+    """What the demo prints at the end: each result's tables as a terminal shows them (at most
+    ``TERMINAL_WIDTH`` characters a line; the full tables are in the files it lists) and the notes,
+    wrapped to the same width."""
+    import textwrap
+
+    from htnn.experiments.common import TERMINAL_WIDTH
+
+    parts = [table for result in results for table in result.printed]
+    parts += [
+        "\n".join(textwrap.wrap(f"note: {note}", TERMINAL_WIDTH, subsequent_indent="  ")) for note in notes
+    ]
+    return "\n".join(parts) + "\n"
 
 
 def run_demo(
@@ -167,12 +165,7 @@ def run_demo(
     _annotated_video(str(weights), seq, video, fps=10.0)
 
     print()
-    for result in (overall, ablation):
-        for table in result.tables:
-            print(table)
-            print()
-    for note in overall.notes + drift.notes:
-        print(f"note: {note}")
+    print(closing_summary([overall, ablation], overall.notes + drift.notes))
     seconds = time.perf_counter() - start
     print(f"\nwrote everything under {out.resolve()} ({seconds:.0f} s):")
     for p in sorted(out.rglob("*")):

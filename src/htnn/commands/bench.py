@@ -22,7 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument(
         "--sizes", type=_ints, default=None, help="prime grid sizes (default 31,61,89,127,181,251)"
     )
-    c.add_argument("--batch", type=int, default=32)
+    c.add_argument(
+        "--batch", type=int, default=32, help="CANN states convolved at once per timing (default 32)"
+    )
     c.add_argument("--min-seconds", type=float, default=0.2, help="minimum timing window per method")
     c.add_argument("--json", type=Path, default=None, help="write the records as JSON")
     c.add_argument("--plot", type=Path, default=None, help="write a log-log PNG plot")
@@ -47,7 +49,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     s.add_argument("--threads", type=int, default=None, help="torch threads (default: torch's choice)")
     s.add_argument("--json", type=Path, default=None, help="write records {tracker, precision, fps, ...}")
-    s.add_argument("--set", dest="overrides", action="append", default=[], metavar="PARAM=VALUE")
+    s.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="PARAM=VALUE",
+        help="tracker parameter for every timed tracker (`htnn params` lists them), repeatable",
+    )
     s.add_argument(
         "--variant",
         dest="variants",

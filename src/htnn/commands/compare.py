@@ -9,7 +9,7 @@ import io
 import json
 from pathlib import Path
 
-from htnn.commands.eval import finite_float
+from htnn.commands.eval import add_dataset_options, finite_float
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -136,7 +136,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--by", default=None, help="attribute columns to group by (comma-separated; default all)")
     p.add_argument("--dataset", default=None, help="also group by this benchmark's sequence tags")
     p.add_argument("--root", default=None, help="the benchmark folder for --dataset")
-    p.add_argument("--dataset-opt", dest="dataset_opts", action="append", default=[], metavar="KEY=VALUE")
+    add_dataset_options(p, "--dataset")
     p.add_argument(
         "--divergence",
         type=finite_float,

@@ -7,7 +7,15 @@ import math
 import signal
 import sys
 
-__all__ = ["register", "run", "parse_trackers", "add_backend_arguments", "cluster_address", "finite_float"]
+__all__ = [
+    "register",
+    "run",
+    "parse_trackers",
+    "add_backend_arguments",
+    "add_dataset_options",
+    "cluster_address",
+    "finite_float",
+]
 
 
 def _csv_list(text: str) -> list[str]:
@@ -88,6 +96,24 @@ def add_backend_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) 
     )
 
 
+def add_dataset_options(
+    p: argparse.ArgumentParser | argparse._ArgumentGroup,
+    which: str,
+    flag: str = "--dataset-opt",
+    dest: str = "dataset_opts",
+) -> None:
+    """The repeatable ``KEY=VALUE`` loader-option flag of the subcommands that open a benchmark; ``which``
+    names the benchmark(s) it applies to in the help."""
+    p.add_argument(
+        flag,
+        dest=dest,
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help=f"loader option of {which} (e.g. subset=test for GOT-10k's test split), repeatable",
+    )
+
+
 def cluster_address(args: argparse.Namespace) -> str | None:
     """The cluster address of ``--scheduler`` / ``--ray-address``; ValueError when it does not match
     ``--backend``."""
@@ -139,14 +165,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="PARAM=VALUE",
         help="tracker parameter (int/float/bool/str), repeatable",
     )
-    p.add_argument(
-        "--dataset-opt",
-        dest="dataset_opts",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="dataset loader option (e.g. subset=val), repeatable",
-    )
+    add_dataset_options(p, "the benchmark")
     p.add_argument("--stride", type=int, default=1, help="use every K-th frame (frame-rate subsampling)")
     p.add_argument(
         "--stride-offset",
@@ -154,7 +173,13 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=0,
         help="first frame of the subsampling, 0..K-1 (its phase; `htnn compare --average` pools phases)",
     )
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="random seed set before each sequence is tracked (part of the results' configuration; "
+        "default 0)",
+    )
     p.add_argument("--force", action="store_true", help=FORCE_HELP)
     p.add_argument(
         "--export",
@@ -171,7 +196,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="exclude frame 0 from Pr/SR/AUC (default: only for GOT-10k)",
     )
-    first.add_argument("--keep-first", dest="skip_first", action="store_false")
+    first.add_argument(
+        "--keep-first",
+        dest="skip_first",
+        action="store_false",
+        help="score frame 0 too (the given initial box), also on GOT-10k",
+    )
     p.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)

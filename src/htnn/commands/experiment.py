@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from htnn.commands.eval import add_backend_arguments, cluster_address, finite_float
+from htnn.commands.eval import add_backend_arguments, add_dataset_options, cluster_address, finite_float
 
 __all__ = ["register", "run", "build_context", "build_options"]
 
@@ -49,7 +49,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="reported sequences (comma-separated; DATASET:SEQ to address one of several benchmarks)",
     )
     g.add_argument("--stride", type=int, default=1, help="frame subsampling of the reported runs")
-    g.add_argument("--dataset-opt", dest="dataset_opts", action="append", default=[], metavar="KEY=VALUE")
+    add_dataset_options(g, "every benchmark")
     g.add_argument(
         "--set",
         dest="params",
@@ -59,7 +59,9 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="parameter of every HTNN-family tracker (repeatable)",
     )
     add_backend_arguments(g)
-    g.add_argument("--seed", type=int, default=0)
+    g.add_argument(
+        "--seed", type=int, default=0, help="random seed of each tracked sequence (part of the cache key)"
+    )
     g.add_argument("--cache", default=None, help="result cache folder (default OUT/cache)")
     g.add_argument(
         "--import-results",
@@ -74,7 +76,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="table rows per source benchmark of the sequences (e.g. the mixed dev set)",
     )
     g.add_argument("--quick", action="store_true", help="small grids (3 values per parameter), strides 1,3")
-    g.add_argument("--no-progress", action="store_true")
+    g.add_argument("--no-progress", action="store_true", help="no progress bars (logs, CI)")
     g.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
     g.add_argument("--factory", action="append", default=[], metavar="ROLE=mod:func", help=argparse.SUPPRESS)
     e = p.add_argument_group("experiment options")
@@ -105,9 +107,21 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="allowed wrong-way step of the lambda curve (precision fraction) in the verdict",
     )
     e.add_argument("--tune-params", type=_csv, default=None, help="parameters to tune (default lambda)")
-    e.add_argument("--tune-method", choices=("grid", "optuna"), default="grid")
+    e.add_argument(
+        "--tune-method",
+        choices=("grid", "optuna"),
+        default="grid",
+        help="grid: every combination of the --grid values; optuna: --trials draws in the --range bounds",
+    )
     e.add_argument("--trials", type=int, default=20, help="Optuna trials")
-    e.add_argument("--range", dest="ranges", action="append", default=[], metavar="PARAM=LO:HI[:log]")
+    e.add_argument(
+        "--range",
+        dest="ranges",
+        action="append",
+        default=[],
+        metavar="PARAM=LO:HI[:log]",
+        help="Optuna search bounds of a tuned parameter (':log' for a log scale), repeatable",
+    )
     e.add_argument(
         "--tune-sequences",
         type=_csv,
@@ -116,15 +130,13 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument("--tune-dataset", default=None, help="training benchmark name")
     e.add_argument("--tune-root", default=None, help="training benchmark root")
+    add_dataset_options(e, "the training benchmark", "--tune-dataset-opt", "tune_dataset_opts")
     e.add_argument(
-        "--tune-dataset-opt",
-        dest="tune_dataset_opts",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="loader option of the training benchmark (e.g. subset=train), repeatable",
+        "--objective",
+        choices=("precision", "success_rate", "auc", "vne"),
+        default="precision",
+        help="what tuning optimises on the training split (vne is minimised; default precision)",
     )
-    e.add_argument("--objective", choices=("precision", "success_rate", "auc", "vne"), default="precision")
     e.add_argument(
         "--evaluate-best", action="store_true", help="also score the best tuned config on the report split"
     )
@@ -132,7 +144,12 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         "--visual-sequence", default=None, help="sequence of the response-map panels (default: chosen)"
     )
     e.add_argument("--visual-start", type=int, default=None, help="first frame of the panels")
-    e.add_argument("--visual-frames", type=int, default=6)
+    e.add_argument(
+        "--visual-frames",
+        type=int,
+        default=6,
+        help="consecutive frames in the response-map panels (default 6)",
+    )
     e.add_argument(
         "--visual-max-end", type=int, default=None, help="panels end before this frame (re-tracking cost)"
     )
@@ -286,7 +303,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
             else:
                 res = run_experiment(args.experiment, ctx, opt)
-                for t in res.tables:
+                for t in res.printed:
                     print(t)
                 for n in res.notes:
                     print(f"- {n}")

@@ -86,10 +86,15 @@ __all__ = [
     "generate_benchmark",
     "read_attributes",
     "sequence_digest",
+    "GENERATED_BENCHMARK_LABEL",
+    "is_generated_benchmark",
 ]
 
 GENERATOR_VERSION = "1"
 _MARKER = "htnn.datasets.generator"
+#: How tables, plot titles and notes name a benchmark written by this generator: it uses the GOT-10k
+#: layout (and loader), but it is not GOT-10k, so it is never shown under that name.
+GENERATED_BENCHMARK_LABEL = "generated (GOT-10k layout)"
 _SPLIT_CODES = {"train": 1, "val": 2, "test": 3}
 _SPARSE_ONLY = ("fast_motion", "motion_blur", "out_of_view")  # drawn only with fps <= 30
 
@@ -557,6 +562,12 @@ def generate_benchmark(root: str | Path, config: GeneratorConfig, progress: bool
     }
     (root / "manifest.json").write_text(json.dumps(manifest, indent=2, sort_keys=False) + "\n")
     return names
+
+
+def is_generated_benchmark(root: str | Path) -> bool:
+    """Whether ``root`` holds this generator's ``manifest.json``: how a display name tells the generated
+    benchmark from real GOT-10k data in the same layout (both load with the ``got10k`` loader)."""
+    return _load_manifest(Path(root).expanduser()).get("generator") == _MARKER
 
 
 def read_attributes(root: str | Path, split: str) -> dict[str, dict[str, int]]:

@@ -10,7 +10,8 @@ Files written in ``OUT`` (each atomically):
   ``per_attribute.csv`` (tracker, attribute, sequences, precision, success_rate, vne); undefined values
   are empty cells.
 * ``drift.json``: the drift parameters and, per tracker, the failure counts and per-sequence onsets.
-* ``precision_plots.png`` and ``success_plots.png``: the toolkit-style curves, best tracker first.
+* ``precision_plots.png`` and ``success_plots.png``: the toolkit-style curves, best tracker first, the
+  legend naming its score (precision at 20 px, ``Pr@20px``; area under the success curve, ``AUC``).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import sys
 from collections.abc import Iterable
 from collections.abc import Sequence as SequenceABC
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -31,12 +32,16 @@ from htnn.evaluation.drift import DriftParams, analyze_drift, drift_counts
 from htnn.evaluation.metrics import (
     CE_THRESHOLDS,
     IOU_THRESHOLDS,
+    PRECISION_THRESHOLD,
     SequenceMetrics,
     absent_mask,
     evaluate_sequence,
 )
 from htnn.evaluation.store import TrackerResults, json_text
 from htnn.files import atomic_write, atomic_write_text
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 __all__ = [
     "SUMMARY_KEYS",
@@ -47,7 +52,9 @@ __all__ = [
     "csv_text",
     "pyplot",
     "save_figure",
-    "plot_curves",
+    "curves_figure",
+    "save_curves",
+    "plot_precision_and_success",
     "write_reports",
 ]
 
@@ -127,16 +134,19 @@ def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 120, **savefig: An
     return path
 
 
-def plot_curves(
-    path: str | os.PathLike,
+def curves_figure(
     x: np.ndarray,
     curves: dict[str, tuple[np.ndarray, float]],
     xlabel: str,
     ylabel: str,
     title: str,
-) -> Path:
+    score_label: str,
+) -> Figure:
     """One toolkit-style plot: a curve per tracker, the legend ranked by the score beside each name.
-    Drawn on a figure of its own (not pyplot's global state), so plots can be made from any thread."""
+
+    The legend names the score (``score_label``, e.g. ``AUC`` or ``Pr@20px``), so a reader does not take
+    a success plot's AUC for the success rate at IoU 0.5 that the tables report. A figure of its own
+    (not pyplot's global state), so plots can be made from any thread."""
     from matplotlib.figure import Figure
 
     styles = [c + m for m in ("-", "--", "-.") for c in [""] * 10]
@@ -147,12 +157,58 @@ def plot_curves(
     for i, name in enumerate(order):
         (line,) = ax.plot(x, curves[name][0], styles[i % len(styles)])
         lines.append(line)
-        legends.append(f"{name}: [{curves[name][1]:.3f}]")
-    legend = ax.legend(lines, legends, loc="center left", bbox_to_anchor=(1, 0.5), fontsize=7.4)
+        legends.append(f"{name}: {score_label} {curves[name][1]:.3f}")
+    ax.legend(lines, legends, loc="center left", bbox_to_anchor=(1, 0.5), fontsize=7.4)
     ax.set(xlabel=xlabel, ylabel=ylabel, xlim=(x.min(), x.max()), ylim=(0, 1), title=title)
     ax.grid(True)
     fig.tight_layout()
-    return save_figure(fig, path, dpi=150, bbox_extra_artists=(legend,))
+    return fig
+
+
+def save_curves(fig: Figure, path: str | os.PathLike) -> Path:
+    """A :func:`curves_figure` saved as a PNG at ``path``, its legend (outside the axes) included."""
+    return save_figure(fig, path, dpi=150, bbox_extra_artists=(fig.axes[0].get_legend(),))
+
+
+def plot_precision_and_success(
+    out: Path,
+    precision: dict[str, tuple[np.ndarray, float]],
+    success: dict[str, tuple[np.ndarray, float]],
+    dataset_label: str,
+) -> list[Path]:
+    """``OUT/precision_plots.png`` (mean precision curve over 0-50 px, legend: Pr@20px) and
+    ``OUT/success_plots.png`` (mean success curve over IoU 0-1, legend: AUC) of each tracker
+    (name -> (curve, score)); a plot without any curve is not written."""
+    paths = []
+    if precision:
+        paths.append(
+            save_curves(
+                curves_figure(
+                    CE_THRESHOLDS,
+                    precision,
+                    "Location error threshold (px)",
+                    "Precision (fraction of frames)",
+                    f"Precision plots of OPE on {dataset_label}",
+                    f"Pr@{PRECISION_THRESHOLD:g}px",
+                ),
+                out / "precision_plots.png",
+            )
+        )
+    if success:
+        paths.append(
+            save_curves(
+                curves_figure(
+                    IOU_THRESHOLDS,
+                    success,
+                    "Overlap threshold (IoU)",
+                    "Success rate (fraction of frames)",
+                    f"Success plots of OPE on {dataset_label}",
+                    "AUC",
+                ),
+                out / "success_plots.png",
+            )
+        )
+    return paths
 
 
 def write_reports(
@@ -164,9 +220,11 @@ def write_reports(
     inclusive: bool = False,
     plots: bool = True,
     drift_params: DriftParams | None = None,
+    dataset_label: str | None = None,
 ) -> dict[str, Any]:
     """Write every report file of the module docstring for ``trackers`` (label -> its results) on
-    ``sequences``; returns the summary."""
+    ``sequences``; returns the summary. ``dataset_name`` is recorded in ``summary.json``; the plots'
+    titles name the dataset by ``dataset_label`` where given (a generated benchmark's display name)."""
     summary: dict[str, Any] = {"dataset": dataset_name, "trackers": {}}
     per_seq_rows: list[list[Any]] = []
     per_attr_rows: list[list[Any]] = []
@@ -236,22 +294,6 @@ def write_reports(
     atomic_write_text(
         out / "drift.json", json_text({"params": dataclasses.asdict(drift_params or DriftParams()), **drift})
     )
-    if plots and prec_curves:
-        plot_curves(
-            out / "precision_plots.png",
-            CE_THRESHOLDS,
-            prec_curves,
-            "Location error threshold",
-            "Precision",
-            f"Precision plots of OPE on {dataset_name}",
-        )
-    if plots and succ_curves:
-        plot_curves(
-            out / "success_plots.png",
-            IOU_THRESHOLDS,
-            succ_curves,
-            "Overlap threshold",
-            "Success rate",
-            f"Success plots of OPE on {dataset_name}",
-        )
+    if plots:
+        plot_precision_and_success(out, prec_curves, succ_curves, dataset_label or dataset_name)
     return summary

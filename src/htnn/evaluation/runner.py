@@ -249,7 +249,15 @@ def run_evaluation(
                 raise
 
         summary = write_reports(
-            store.out, dataset.name, results, seqs, skip_first, inclusive, plots, drift_params
+            store.out,
+            dataset.name,
+            results,
+            seqs,
+            skip_first,
+            inclusive,
+            plots,
+            drift_params,
+            dataset_label=dataset.display_name,
         )
         if export:
             from htnn.evaluation.export import export_results

@@ -245,6 +245,15 @@ class DatasetSpec:
         )
 
     @property
+    def display_name(self) -> str:
+        """How tables, plot titles and notes name this dataset: ``name``, except for a benchmark made
+        by ``htnn generate`` (its ``manifest.json`` at the root), which is named as generated rather than
+        after the GOT-10k layout it is read with. Only for display: hashes and folders use ``name``."""
+        from htnn.datasets.generator import GENERATED_BENCHMARK_LABEL, is_generated_benchmark
+
+        return GENERATED_BENCHMARK_LABEL if is_generated_benchmark(self.root) else self.name
+
+    @property
     def skips_first_frame(self) -> bool:
         """Whether the metrics leave out frame 0 by default: GOT-10k's protocol scores only the frames
         after the initialisation; the other benchmarks score every frame."""

@@ -123,7 +123,7 @@ def run_ablation(
         for label, sel, names in groups
     }
     counts = {label: len(names) for label, _, names in groups}
-    table = ablation_table(values, counts, roles)
+    table = ctx.displayed(ablation_table(values, counts, roles))
     md = write_table(out, name, table)
     overall = weighted_overall(values, counts)
     write_json(out / f"{name}.json", {"values": values, "counts": counts, "overall": overall})
@@ -131,4 +131,5 @@ def run_ablation(
     order = sorted(roles, key=lambda r: -np.nan_to_num(overall[r]["precision"], nan=-1))
     notes = ["Overall Pr ordering: " + " > ".join(LABELS[r] for r in order)]
     title = "Ablation study" if roles == ABLATION_ROLES else f"Ablation study over {LABELS[roles[-1]]}"
-    return ExperimentResult(name, title, out, [md], [], notes, {"values": values, "overall": overall})
+    data = {"values": values, "overall": overall}
+    return ExperimentResult(name, title, out, [md], [], notes, data, printed=[table.text()])

@@ -19,6 +19,7 @@ from __future__ import annotations
 import dataclasses
 import os
 import sys
+import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -54,6 +55,7 @@ __all__ = [
     "ResultCache",
     "canonical_params",
     "mean_metric",
+    "TERMINAL_WIDTH",
     "Table",
     "write_table",
     "save_figure",
@@ -105,7 +107,13 @@ class Selection:
 
     @property
     def name(self) -> str:
+        """The dataset's name: the key of results, hashes and file names."""
         return self.dataset.name
+
+    @property
+    def label(self) -> str:
+        """How tables, plot titles and notes name the benchmark (:attr:`DatasetSpec.display_name`)."""
+        return self.dataset.display_name
 
     def names(self) -> list[str]:
         """The selected sequence names (validated against the dataset)."""
@@ -347,6 +355,20 @@ class ExperimentContext:
                 out.append((f"{sel.name} (all)", sel, names))
         return out
 
+    def display(self, key: str) -> str:
+        """A row label of :meth:`row_groups` (or a benchmark's name) as tables and notes show it: the
+        benchmark's name replaced by its display name (:attr:`Selection.label`), so a generated benchmark
+        is not shown as the GOT-10k layout it is read with. Data and file names keep ``key``."""
+        for sel in self.selections:
+            if key == sel.name or key.startswith((f"{sel.name}/", f"{sel.name} (")):
+                return sel.label + key[len(sel.name) :]
+        return key
+
+    def displayed(self, table: Table) -> Table:
+        """``table`` with its first column's row labels shown by :meth:`display` (the CSV keeps the
+        names, which are what ``--dataset`` and the JSON files use)."""
+        return dataclasses.replace(table, rows=[[self.display(row[0]), *row[1:]] for row in table.rows])
+
     def missing_reason(self, role: str) -> str:
         if role == "flynet":
             return "FlyNet skipped: no FlyNet checkpoint given (--flynet-weights)"
@@ -388,7 +410,11 @@ class ExperimentContext:
 
 @dataclass
 class ExperimentResult:
-    """What an experiment wrote: its folder, Markdown tables, figures (paths) and notes for the report."""
+    """What an experiment wrote: its folder, Markdown tables, figures (paths) and notes for the report.
+
+    ``printed`` holds the tables as a terminal shows them (:meth:`Table.text`: at most
+    :data:`TERMINAL_WIDTH` characters a line); the Markdown of ``tables`` may be wider and goes to files.
+    """
 
     name: str
     title: str
@@ -397,9 +423,15 @@ class ExperimentResult:
     figures: list[Path] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict)
+    printed: list[str] = field(default_factory=list)
 
 
 # ------------------------------------------------------------------------------------- tables
+
+#: Widest line a table printed to a terminal may have (wider tables go to the Markdown / CSV files).
+TERMINAL_WIDTH = 100
+#: Marks a best cell in plain text, where Markdown has bold.
+BEST_MARK = "*"
 
 
 @dataclass
@@ -415,9 +447,13 @@ class Table:
     raw: list[list[Any]] | None = None  # numeric values for the CSV (defaults to the display cells)
     raw_header: list[str] | None = None
 
+    def is_best(self, i: int, j: int) -> bool:
+        """Whether cell (row ``i``, column ``j``) is marked best (an empty or ``-`` cell never is)."""
+        return (i, j) in self.bold and self.rows[i][j] not in ("", "-")
+
     def markdown(self) -> str:
         def cell(i: int, j: int, v: str) -> str:
-            return f"**{v}**" if (i, j) in self.bold and v not in ("", "-") else v
+            return f"**{v}**" if self.is_best(i, j) else v
 
         lines = ["| " + " | ".join(self.header) + " |", "|" + "|".join("---" for _ in self.header) + "|"]
         for i, row in enumerate(self.rows):
@@ -428,6 +464,30 @@ class Table:
         if self.notes:
             text += "\n" + "\n".join(f"- {n}" for n in self.notes) + "\n"
         return text
+
+    def text(self, width: int = TERMINAL_WIDTH) -> str:
+        """The table for a terminal: aligned columns, caption and notes wrapped, every line at most
+        ``width`` characters (unless one cell alone is wider). Best cells end in :data:`BEST_MARK`.
+
+        A table too wide for ``width`` is printed transposed (one line per column) when that fits, else in
+        blocks of columns that each repeat the first one; the full table is in the Markdown/CSV files."""
+        grid = [list(self.header)] + [
+            [f"{v}{BEST_MARK}" if self.is_best(i, j) else v for j, v in enumerate(row)]
+            for i, row in enumerate(self.rows)
+        ]
+        body = _aligned(grid, width)
+        if body is None:
+            body = _aligned([list(column) for column in zip(*grid, strict=True)], width)
+        if body is None:
+            body = _column_blocks(grid, width)
+        lines = textwrap.wrap(self.caption, width) if self.caption else []
+        lines += body
+        notes = list(self.notes)
+        if any(self.is_best(i, j) for i, j in self.bold if i < len(self.rows) and j < len(self.rows[i])):
+            notes.append(f"{BEST_MARK}: best (bold in the Markdown table)")
+        for note in notes:
+            lines += textwrap.wrap(f"- {note}", width, subsequent_indent="  ")
+        return "\n".join(lines) + "\n"
 
     def csv(self) -> str:
         return csv_text(self.raw_header or self.header, self.raw if self.raw is not None else self.rows)
@@ -444,15 +504,54 @@ class Table:
         ]
         out.append(r"\midrule")
         for i, row in enumerate(self.rows):
-            cells = [
-                rf"\textbf{{{esc(v)}}}" if (i, j) in self.bold and v not in ("", "-") else esc(v)
-                for j, v in enumerate(row)
-            ]
+            cells = [rf"\textbf{{{esc(v)}}}" if self.is_best(i, j) else esc(v) for j, v in enumerate(row)]
             out.append(" & ".join(cells) + r" \\")
         out += [r"\bottomrule", r"\end{tabular}"]
         if self.caption:
             out = [r"% " + self.caption] + out
         return "\n".join(out) + "\n"
+
+
+def _line_widths(grid: list[list[str]]) -> list[int]:
+    return [max(len(row[j]) for row in grid) for j in range(len(grid[0]))]
+
+
+def _format_rows(grid: list[list[str]], columns: list[int]) -> list[str]:
+    """``grid``'s rows restricted to ``columns``: the first left-aligned, the others right-aligned."""
+    widths = _line_widths(grid)
+    return [
+        "  ".join(
+            row[j].ljust(widths[j]) if k == 0 else row[j].rjust(widths[j]) for k, j in enumerate(columns)
+        ).rstrip()
+        for row in grid
+    ]
+
+
+def _aligned(grid: list[list[str]], width: int) -> list[str] | None:
+    """Every row of ``grid`` as one aligned line, or None when a line would exceed ``width``."""
+    if not grid or not grid[0]:
+        return []
+    lines = _format_rows(grid, list(range(len(grid[0]))))
+    return lines if max(len(line) for line in lines) <= width else None
+
+
+def _column_blocks(grid: list[list[str]], width: int) -> list[str]:
+    """``grid`` in blocks of as many columns as fit ``width``, each block led by the first column and
+    the blocks separated by an empty line."""
+    widths = _line_widths(grid)
+    blocks: list[list[int]] = []
+    used = widths[0]
+    for j in range(1, len(widths)):
+        if blocks and used + 2 + widths[j] <= width:
+            blocks[-1].append(j)
+            used += 2 + widths[j]
+        else:
+            blocks.append([0, j])
+            used = widths[0] + 2 + widths[j]
+    lines: list[str] = []
+    for block in blocks:
+        lines += ([""] if lines else []) + _format_rows(grid, block)
+    return lines
 
 
 def write_table(out_dir: Path, stem: str, table: Table) -> str:

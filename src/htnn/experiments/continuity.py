@@ -96,7 +96,7 @@ def run_continuity(
     table = Table(
         ["Stride", "FPS", "ANN^SiamFC Pr", "HTNN Pr", "Gain (pts)", "ANN^SiamFC SR", "HTNN SR", "mean VSE"],
         rows,
-        caption=f"Frame-rate subsampling of {src.name} ({len(src.names())} sequences): mean Pr / SR in %.",
+        caption=f"Frame-rate subsampling of {src.label} ({len(src.names())} sequences): mean Pr / SR in %.",
         notes=[
             "FPS: "
             + ("median native fps / stride." if base_fps else "unknown (the source states no frame rate).")
@@ -113,13 +113,14 @@ def run_continuity(
         m = {r: ctx.cache.metrics(specs[r], sel) for r in CONTINUITY_ROLES}
         v = [m["htnn"][n].vse for n in names]
         g = [m["htnn"][n].precision - m["siamfc"][n].precision for n in names]
-        points += [(f"{label} (stride {sel.dataset.stride})", a, b) for a, b in zip(v, g, strict=True)]
-        ds_rows.append([label, str(len(v)), fmt(np.nanmean(v), 2), f"{np.nanmean(g) * 100:+.1f}"])
+        shown = ctx.display(label)
+        points += [(f"{shown} (stride {sel.dataset.stride})", a, b) for a, b in zip(v, g, strict=True)]
+        ds_rows.append([shown, str(len(v)), fmt(np.nanmean(v), 2), f"{np.nanmean(g) * 100:+.1f}"])
         ds_raw.append([label, len(v), float(np.nanmean(v)), float(np.nanmean(g))])
     for s, d in stride_data.items():
         if s == 1 and src in ctx.selections:
             continue
-        points += [(f"{src.name} (stride {s})", p["vse"], p["gain"]) for p in d["per_sequence"].values()]
+        points += [(f"{src.label} (stride {s})", p["vse"], p["gain"]) for p in d["per_sequence"].values()]
     fit = linear_fit(np.array([p[1] for p in points]), np.array([p[2] for p in points]))
     ds_table = Table(
         ["Dataset", "Sequences", "mean VSE (px)", "HTNN - ANN^SiamFC Pr (pts)"],
@@ -153,7 +154,7 @@ def run_continuity(
         axes[0].set_xlabel("Effective frame rate (fps)")
     else:
         axes[0].set_xlabel("Relative frame rate (1 / stride)")
-    axes[0].set(ylabel="Precision (%)", title=f"Frame-rate subsampling of {src.name}")
+    axes[0].set(ylabel="Precision at 20 px (%)", title=f"Frame-rate subsampling of {src.label}")
     axes[0].legend(fontsize=8)
     axes[0].grid(True, alpha=0.3)
     labels = sorted({p[0] for p in points})
@@ -206,6 +207,7 @@ def run_continuity(
         [fig_path],
         notes,
         {"strides": stride_data, "fit": fit, "gains": gains},
+        printed=[table.text(), ds_table.text()],
     )
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from htnn.evaluation.drift import DRIFT_THRESHOLDS, DriftCounts, DriftParams, analyze_drift, drift_counts
@@ -11,17 +13,31 @@ from htnn.experiments.common import (
     ExperimentContext,
     ExperimentResult,
     Table,
-    pyplot,
     save_figure,
     write_config,
     write_json,
     write_table,
 )
 
-__all__ = ["DRIFT_ROLES", "drift_table", "drift_orderings", "run_drift"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = ["DRIFT_ROLES", "drift_table", "drift_orderings", "drift_figure", "drift_notes", "run_drift"]
 
 #: The paper's column order ANN^SiamFC - HTNN - CANN^DH.
 DRIFT_ROLES = ("siamfc", "htnn", "cann_dh")
+#: Line style and marker per curve, in drawing order: every curve looks different even where two lie on
+#: top of each other, and a later curve's hollow, larger marker leaves an earlier one visible inside it.
+CURVE_STYLES = (
+    {"linestyle": "-", "marker": "o", "markersize": 3},
+    {"linestyle": "--", "marker": "s", "markersize": 6, "markerfacecolor": "none"},
+    {"linestyle": ":", "marker": "^", "markersize": 8, "markerfacecolor": "none"},
+)
+#: What each drift type means, in plain words (notes and figure titles).
+PLAIN_KINDS = {
+    "instantaneous": "Instantaneous drift (a sudden jump off the target)",
+    "accumulative": "Accumulative drift (a gradual slide off the target)",
+}
 
 
 def drift_table(counts: dict[str, dict[str, DriftCounts]]) -> Table:
@@ -92,7 +108,6 @@ def drift_orderings(inst: dict[str, np.ndarray], acc: dict[str, np.ndarray]) -> 
 
 def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> ExperimentResult:
     """Drift failure curves (aggregated over every benchmark) and the per-dataset table."""
-    plt = pyplot()
     out = ctx.dir("drift")
     specs = {r: ctx.spec(r) for r in DRIFT_ROLES}
     ctx.cache.ensure((specs[r], sel) for r in DRIFT_ROLES for sel in ctx.selections)
@@ -115,18 +130,11 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
                     "critical_ratio": a.critical_ratio if np.isfinite(a.critical_ratio) else None,
                 }
             counts[label][r] = drift_counts(analyses)
-    table = drift_table(counts)
+    table = ctx.displayed(drift_table(counts))
     md = write_table(out, "drift", table)
     inst = {r: sum(counts[ds][r].instantaneous for ds in counts) for r in DRIFT_ROLES}
     acc = {r: sum(counts[ds][r].accumulative for ds in counts) for r in DRIFT_ROLES}
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-    for ax, cur, title in ((axes[0], inst, "Instantaneous drift"), (axes[1], acc, "Accumulative drift")):
-        for r, style in zip(DRIFT_ROLES, ("o-", "s-", "^-"), strict=True):
-            ax.plot(DRIFT_THRESHOLDS, cur[r], style, ms=3, label=LABELS[r])
-        ax.set(xlabel="Displacement-ratio threshold", ylabel="Failures (all sequences)", title=title)
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
+    fig = drift_figure(DRIFT_THRESHOLDS, inst, acc)
     fig_path = save_figure(fig, out / "drift_curves.png")
     verdict = drift_orderings(inst, acc)
     write_json(
@@ -150,14 +158,83 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
             "thresholds": DRIFT_THRESHOLDS,
         },
     )
+    return ExperimentResult(
+        "drift",
+        "Drift analysis",
+        out,
+        [md],
+        [fig_path],
+        drift_notes(verdict),
+        {"orderings": verdict, "counts": counts},
+        printed=[table.text()],
+    )
+
+
+def drift_figure(thresholds: np.ndarray, inst: dict[str, np.ndarray], acc: dict[str, np.ndarray]) -> Figure:
+    """The drift failure curves: sequences failed by sudden (instantaneous) and by gradual
+    (accumulative) drift against the displacement-ratio threshold, one curve per tracker.
+
+    Every tracker keeps a visible curve where curves coincide (a tie is common on a few sequences): each
+    has its own line style and marker (:data:`CURVE_STYLES`), and a curve identical to one drawn before
+    it says so in the legend. Counts are whole sequences, so the y axis ticks at integers only."""
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
+
+    fig = Figure(figsize=(11, 4))
+    axes = fig.subplots(1, 2)
+    for ax, curves, kind in ((axes[0], inst, "instantaneous"), (axes[1], acc, "accumulative")):
+        drawn: list[str] = []
+        for role, style in zip(DRIFT_ROLES, CURVE_STYLES, strict=True):
+            y = np.asarray(curves[role], dtype=float)
+            same = [LABELS[r] for r in drawn if np.array_equal(np.asarray(curves[r], dtype=float), y)]
+            label = LABELS[role] + (f" (identical to {', '.join(same)})" if same else "")
+            ax.plot(thresholds, y, label=label, **style)
+            drawn.append(role)
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.set(
+            xlabel="Displacement-ratio threshold (tracker jump / true motion)",
+            ylabel="Failed sequences (count)",
+            title=PLAIN_KINDS[kind],
+        )
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def _compared(count: float, reference: float) -> str:
+    """``fewer than`` / ``as many as`` / ``more than``: a failure count against another one."""
+    if np.isclose(count, reference):
+        return "as many as"
+    return "fewer than" if count < reference else "more than"
+
+
+def drift_notes(verdict: dict[str, Any]) -> list[str]:
+    """The orderings of :func:`drift_orderings` in plain words: what the paper expects, the measured
+    failure counts and how each tracker compares with the one before it, whether the paper's order holds,
+    and how often it holds threshold by threshold (outright, and with ties counted as agreement)."""
+    expected = {
+        "instantaneous": "ANN^SiamFC to lose the target this way most often, HTNN less, CANN^DH least",
+        "accumulative": "ANN^SiamFC to lose the target this way least often, HTNN more, CANN^DH most",
+    }
+    ann, hybrid, direct = DRIFT_ROLES
     notes = []
     for kind, v in verdict.items():
-        means = ", ".join(f"{LABELS[r]} {m:.2f}" for r, m in v["means"].items())
-        notes.append(
-            f"{kind}: paper claims {v['claim']}; measured means {means} -> "
-            f"{'holds' if v['holds_on_means'] else 'does NOT hold'} on the means "
-            f"(strictly at {v['fraction_strict']:.0%} of thresholds, weakly at {v['fraction_weak']:.0%})"
+        means = v["means"]
+        measured = ", ".join(f"{LABELS[r]} {m:.2f}" for r, m in means.items())
+        head = f"{PLAIN_KINDS[kind]}: the paper expects {expected[kind]}."
+        if not any(means.values()):
+            notes.append(f"{head} Here no tracker lost a target this way ({measured} sequences).")
+            continue
+        comparison = (
+            f"{LABELS[hybrid]} lost {_compared(means[hybrid], means[ann])} {LABELS[ann]}, and "
+            f"{LABELS[direct]} {_compared(means[direct], means[hybrid])} {LABELS[hybrid]}"
         )
-    return ExperimentResult(
-        "drift", "Drift analysis", out, [md], [fig_path], notes, {"orderings": verdict, "counts": counts}
-    )
+        verdict_text = "the paper's order holds" if v["holds_on_means"] else "the paper's order does not hold"
+        notes.append(
+            f"{head} Measured, in sequences lost this way (the mean over the {len(DRIFT_THRESHOLDS)} "
+            f"thresholds that decide how large a jump counts as sudden): {measured}. {comparison}, so "
+            f"{verdict_text}. Threshold by threshold, the order held outright at {v['fraction_strict']:.0%} "
+            f"of the thresholds, and held once ties count as agreement at {v['fraction_weak']:.0%}."
+        )
+    return notes

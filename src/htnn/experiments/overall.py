@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -27,6 +28,8 @@ __all__ = [
     "OVERALL_ROLES",
     "METRICS",
     "overall_table",
+    "overall_by_benchmark",
+    "overall_notes",
     "run_overall",
     "radar_radius",
     "radar_normalise",
@@ -111,6 +114,66 @@ def overall_table(
     )
 
 
+#: The overall metrics in plain words, for notes a newcomer reads.
+PLAIN_METRICS = {
+    "precision": "precision (Pr: the share of frames whose predicted centre is within 20 px of the true one)",
+    "success_rate": "success rate (SR: the share of frames whose box overlaps the true box by more than "
+    "half, IoU > 0.5)",
+    "vne": "VNE (how much the box jitters from frame to frame, in px; lower is steadier)",
+}
+
+
+def overall_by_benchmark(table: Table, roles: list[str]) -> list[Table]:
+    """The overall table reshaped for a terminal: per benchmark (row of ``table``), one row per tracker
+    with its Pr, SR and VNE, best marked as in ``table``. The wide layout (a column per tracker and
+    metric) stays in the files; this one is a few columns wide whatever the number of trackers."""
+    columns = {(r, m[1]): table.header.index(f"{LABELS[r]} {m[1]}") for r in roles for m in METRICS}
+    header = ["Tracker", "Pr (%)", "SR (%)", "VNE (px)"]
+    out = []
+    for i, row in enumerate(table.rows):
+        cells, bold = [], set()
+        for k, r in enumerate(roles):
+            cells.append([LABELS[r]] + [row[columns[(r, m[1])]] for m in METRICS])
+            bold |= {(k, 1 + mi) for mi, m in enumerate(METRICS) if (i, columns[(r, m[1])]) in table.bold}
+        last = i == len(table.rows) - 1
+        out.append(
+            Table(header, cells, bold, caption=f"Overall on {row[0]}", notes=table.notes if last else [])
+        )
+    return out
+
+
+def overall_notes(
+    values: dict[str, dict[str, dict[str, float]]], display: Callable[[str], str] = str
+) -> list[str]:
+    """One plain-language note per benchmark: the trackers ranked by precision, with their numbers, what
+    the best one did, and how the hybrid HTNN compares with ANN^SiamFC, the network it is built on.
+    ``display`` names a benchmark (``ExperimentContext.display``)."""
+    notes = []
+    for ds, per in values.items():
+        order = sorted(per, key=lambda r: -np.nan_to_num(per[r]["precision"], nan=-1))
+        if not order:
+            continue
+        ranked = ", ".join(f"{LABELS[r]} {fmt(per[r]['precision'], 1, 100)} %" for r in order)
+        text = (
+            f"On the {display(ds)} benchmark ({per[order[0]].get('sequences', 0)} sequences) the trackers "
+            f"rank by {PLAIN_METRICS['precision']} as: {ranked}. Higher is better: {LABELS[order[0]]} kept "
+            "its predicted centre within 20 px of the target in the most frames."
+        )
+        gap = (
+            per.get("htnn", {}).get("precision", np.nan) - per.get("siamfc", {}).get("precision", np.nan)
+        ) * 100
+        if np.isfinite(gap):
+            side = "above" if gap > 0 else "below"
+            text += (
+                f" The hybrid HTNN is {abs(gap):.1f} points {side} ANN^SiamFC, the network it builds on "
+                "(a difference of a few points on a few sequences can be chance)."
+                if round(gap, 1)
+                else " The hybrid HTNN is level with ANN^SiamFC, the network it builds on."
+            )
+        notes.append(text)
+    return notes
+
+
 def _summaries(ctx: ExperimentContext, roles: tuple[str, ...]) -> tuple[dict, dict, dict, dict]:
     specs, metrics = run_roles(ctx, roles)
     skipped = {r: ctx.missing_reason(r) for r, s in specs.items() if s is None}
@@ -132,8 +195,10 @@ def run_overall(ctx: ExperimentContext, roles: tuple[str, ...] = OVERALL_ROLES) 
     """Pr / SR / VNE of every method on every benchmark (paper's overall table)."""
     out = ctx.dir("overall")
     specs, _, skipped, values = _summaries(ctx, roles)
-    table = overall_table(values, list(roles), skipped)
+    table = ctx.displayed(overall_table(values, list(roles), skipped))
     md = write_table(out, "overall", table)
+    ran = [r for r in roles if specs[r] is not None]
+    printed = [t.text() for t in overall_by_benchmark(table, ran)]
     write_json(out / "overall.json", {"values": values, "skipped": skipped})
     write_config(
         out,
@@ -141,11 +206,10 @@ def run_overall(ctx: ExperimentContext, roles: tuple[str, ...] = OVERALL_ROLES) 
             "overall", [(s, sel) for s in specs.values() if s is not None for sel in ctx.selections]
         ),
     )
-    ranking = {
-        ds: sorted(v, key=lambda r: -np.nan_to_num(v[r]["precision"], nan=-1)) for ds, v in values.items()
-    }
-    notes = [f"{ds}: Pr ordering " + " > ".join(LABELS[r] for r in order) for ds, order in ranking.items()]
-    return ExperimentResult("overall", "Overall performance", out, [md], [], notes, {"values": values})
+    notes = overall_notes(values, ctx.display)
+    return ExperimentResult(
+        "overall", "Overall performance", out, [md], [], notes, {"values": values}, printed=printed
+    )
 
 
 # ----------------------------------------------------------------------------------- radar
@@ -216,7 +280,7 @@ def run_radar(ctx: ExperimentContext, roles: tuple[str, ...] = OVERALL_ROLES) ->
         seq_attrs = {n: sel.dataset.sequence(n).attributes for n in sel.names()}
         attrs = sorted({a for t in seq_attrs.values() for a in t})
         if len(attrs) < 3:
-            notes.append(f"{sel.name}: {len(attrs)} attribute(s) annotated; a radar chart needs 3, skipped")
+            notes.append(f"{sel.label}: {len(attrs)} attribute(s) annotated; a radar chart needs 3, skipped")
             continue
         counts = {a: sum(a in t for t in seq_attrs.values()) for a in attrs}
         fig, axes = plt.subplots(1, 3, figsize=(15, 5.2), subplot_kw={"projection": "polar"})
@@ -242,7 +306,7 @@ def run_radar(ctx: ExperimentContext, roles: tuple[str, ...] = OVERALL_ROLES) ->
                     [sel.name, key, a, counts[a]] + [raw[r][a] for r in ran] + [radii[r][a] for r in ran]
                 )
         axes[-1].legend(loc="upper left", bbox_to_anchor=(1.05, 1.0), fontsize=8)
-        fig.suptitle(f"Condition-wise comparison on {sel.name} (radius: log-scaled gap to the best)")
+        fig.suptitle(f"Condition-wise comparison on {sel.label} (radius: log-scaled gap to the best)")
         figures.append(save_figure(fig, out / f"radar_{sel.name}.png"))
         data[sel.name] = ds_data
         header = (

@@ -268,6 +268,7 @@ def run_sensitivity(
         figures,
         notes,
         {"curves": curves, "lambda_verdict": verdict},
+        printed=[table.text()],
     )
 
 
@@ -280,6 +281,6 @@ def _plot_curve(ax: Any, p: str, c: dict[str, list[float]]) -> None:
     if p == "nu_A" and xs.min() > 0 and xs.max() / xs.min() > 20:
         ax.set_xscale("log")
     ax.set_xlabel(SYMBOLS.get(p, p))
-    ax.set_ylabel("%")
+    ax.set_ylabel("Pr / SR (%)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7)

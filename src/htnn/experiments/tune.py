@@ -162,7 +162,7 @@ def run_tune(
         rows,
         bold={(0, j) for j in range(1, len(params) + 4)},
         caption=f"Tuning ({method}, objective {objective}) on the training split "
-        f"({', '.join(f'{s.name}: {len(s.names())} seq' for s in train)}); Pr / SR in %.",
+        f"({', '.join(f'{s.label}: {len(s.names())} seq' for s in train)}); Pr / SR in %.",
         notes=[
             f"Default parameters on the training split: Pr {default_score['precision'] * 100:.1f}, "
             f"SR {default_score['success_rate'] * 100:.1f}, VNE {default_score['vne']:.2f}."
@@ -207,4 +207,4 @@ def run_tune(
             "tune_seed": seed,
         },
     )
-    return ExperimentResult("tune", "Parameter tuning", out, [md], [], notes, result)
+    return ExperimentResult("tune", "Parameter tuning", out, [md], [], notes, result, printed=[table.text()])

@@ -322,7 +322,7 @@ def build_hstnn_tracker(
     trained_on = meta.get("siamfc") or {}
     if trained_on.get("sha256") and trained_on["sha256"] != sha256_file(siamfc_path):
         warnings.warn(
-            f"HSTNN head {head} was trained on SiamFC {trained_on.get('path')} (sha256 "
+            f"HSTNN head {head} was trained on SiamFC {Path(str(trained_on.get('path'))).name} (sha256 "
             f"{str(trained_on['sha256'])[:12]}...), not on {siamfc_path}",
             stacklevel=2,
         )
