@@ -13,9 +13,12 @@ import os
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from htnn.experiments.common import ExperimentResult
 
 __all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo"]
 
@@ -88,7 +91,7 @@ def _curve_plots(ctx: Any, roles: tuple[str, ...], out: Path) -> list[Path]:
     return plot_precision_and_success(out, precision, success, sel.label)
 
 
-def closing_summary(results: list[Any], notes: list[str]) -> str:
+def closing_summary(results: list[ExperimentResult], notes: list[str]) -> str:
     """What the demo prints at the end: each result's tables as a terminal shows them (at most
     ``TERMINAL_WIDTH`` characters a line; the full tables are in the files it lists) and the notes,
     wrapped to the same width."""

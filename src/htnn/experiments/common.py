@@ -513,6 +513,7 @@ class Table:
 
 
 def _line_widths(grid: list[list[str]]) -> list[int]:
+    """The width of each column of ``grid`` (its longest cell)."""
     return [max(len(row[j]) for row in grid) for j in range(len(grid[0]))]
 
 

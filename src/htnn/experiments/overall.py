@@ -7,6 +7,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from htnn.evaluation.metrics import PRECISION_THRESHOLD
 from htnn.experiments.common import (
     LABELS,
     LATEX_LABELS,
@@ -114,13 +115,11 @@ def overall_table(
     )
 
 
-#: The overall metrics in plain words, for notes a newcomer reads.
-PLAIN_METRICS = {
-    "precision": "precision (Pr: the share of frames whose predicted centre is within 20 px of the true one)",
-    "success_rate": "success rate (SR: the share of frames whose box overlaps the true box by more than "
-    "half, IoU > 0.5)",
-    "vne": "VNE (how much the box jitters from frame to frame, in px; lower is steadier)",
-}
+#: Precision in plain words, for notes a newcomer reads.
+PLAIN_PRECISION = (
+    f"precision (Pr: the share of frames whose predicted centre is within {PRECISION_THRESHOLD:g} px of "
+    "the true one)"
+)
 
 
 def overall_by_benchmark(table: Table, roles: list[str]) -> list[Table]:
@@ -156,8 +155,8 @@ def overall_notes(
         ranked = ", ".join(f"{LABELS[r]} {fmt(per[r]['precision'], 1, 100)} %" for r in order)
         text = (
             f"On the {display(ds)} benchmark ({per[order[0]].get('sequences', 0)} sequences) the trackers "
-            f"rank by {PLAIN_METRICS['precision']} as: {ranked}. Higher is better: {LABELS[order[0]]} kept "
-            "its predicted centre within 20 px of the target in the most frames."
+            f"rank by {PLAIN_PRECISION} as: {ranked}. Higher is better: {LABELS[order[0]]} kept its "
+            f"predicted centre within {PRECISION_THRESHOLD:g} px of the target in the most frames."
         )
         gap = (
             per.get("htnn", {}).get("precision", np.nan) - per.get("siamfc", {}).get("precision", np.nan)
