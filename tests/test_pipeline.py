@@ -20,6 +20,7 @@ from htnn.fusion import (
 from htnn.siamfc import SiamNet
 from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.trackers import VARIANTS, BoxError, build_tracker, make_config
+from htnn.trackers.names import NANOTRACK_VARIANTS
 
 from conftest import DATA, needs_data, needs_weights
 
@@ -34,6 +35,9 @@ def test_variant_switches_follow_the_ablation_table() -> None:
         "htnn": ("fused", "fused"),
         "htnn_adaptive": ("fused", "fused"),
     }
+    over_nanotrack = {"htnn_nano": "htnn", "cann_dh_nano": "cann_dh", "htnn_nano_rep_only": "htnn_rep_only"}
+    over_nanotrack |= {"htnn_nano_est_only": "htnn_est_only", "htnn_adaptive_nano": "htnn_adaptive"}
+    expected |= {nano: expected[siamfc] for nano, siamfc in over_nanotrack.items()}
     for name, (drive, decode) in expected.items():
         cfg = make_config(name)
         assert (cfg.drive, cfg.decode) == (drive, decode)
@@ -133,7 +137,7 @@ def _moving_square(
     return images, np.asarray(boxes, float)
 
 
-@pytest.mark.parametrize("name", sorted(VARIANTS))
+@pytest.mark.parametrize("name", sorted(set(VARIANTS) - NANOTRACK_VARIANTS))
 def test_every_variant_runs_and_records_diagnostics(tmp_path: Path, name: str) -> None:
     images, boxes = _moving_square()
     tracker = build_tracker(name, weights=_random_weights(tmp_path), record=True, precision="fp32")
