@@ -309,3 +309,7 @@ def test_the_dev_benchmark_counts_each_target_and_leaves_out_the_smoke_copy() ->
     expected = {p.name for p in folders} - {"Dudek", "Jogging"} | {"Jogging-1", "Jogging-2"}
     assert set(dev.names) == expected and len(dev) == len(expected)
     assert dev["Jogging-2"].init_box.tolist() == [180, 79, 37, 114]
+    # each sequence names its source benchmark (DTB70's folders are read in OTB's layout)
+    sources = {n: dev[n].dataset for n in dev.names}
+    assert set(sources.values()) == {"OTB", "VOT2015", "DTB70", "UAV123_10fps"}
+    assert all((dev[n].fps == 10.0) == (s == "UAV123_10fps") for n, s in sources.items())

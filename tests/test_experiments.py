@@ -305,12 +305,11 @@ def test_all_report_and_cache(fake_root: Path, tmp_path: Path, monkeypatch) -> N
         assert f"## {section}" in report
     for exp in ("overall", "radar", "continuity", "drift", "ablation", "sensitivity", "tune", "visual"):
         assert (out / exp / "config.json").is_file(), exp
-    # a second run of everything tracks nothing (only the visual panels re-run with record=True)
+    # a second run of everything tracks nothing (the visual panels' recorded runs are cached too)
     ctx2 = make_ctx(fake_root, out, ("diag", "zigzag", "extra"))
     run_all(ctx2, opt, log=lambda *_: None)
     assert ctx2.cache.tracked == 0
-    visual_reruns = 2 * 2  # two panels x (HTNN + the other tracker)
-    assert count_inits(counter) - first == visual_reruns
+    assert count_inits(counter) == first
 
 
 def test_import_results_from_eval_run(fake_root: Path, tmp_path: Path, monkeypatch) -> None:

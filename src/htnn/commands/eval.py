@@ -104,8 +104,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="evaluate trackers on a benchmark (Pr, SR, AUC, VNE; resumable, parallel)",
         description=(
             "Track every sequence of a benchmark with each tracker, writing got10k-toolkit result files "
-            "under OUT/results, then OUT/summary.json, per_sequence.csv, per_attribute.csv, drift.json and "
-            "precision/success plots. Rerunning the same command resumes; finished sequences are kept. "
+            "under OUT/results, then OUT/summary.json, per_sequence.csv, per_attribute.csv, drift.json, "
+            "precision/success plots and, where ANN^SiamFC (siamfc) or ANN^NanoTrack ran beside other "
+            "trackers, paired_differences.md/.csv (printed too). Rerunning the same command resumes; "
+            "finished sequences are kept. "
             "One run at a time per OUT: a second run on a folder in use is refused (OUT/.htnn.lock names "
             "the running one's PID). Ctrl-C stops cleanly (exit 130); a killed run resumes where it was."
         ),
@@ -221,5 +223,10 @@ def run(args: argparse.Namespace) -> int:
             for k in ("precision", "success_rate", "auc", "vne", "fps")
         )
         print(f"{name}: {s['sequences']} sequences, {s['frames']} frames, {vals}")
+    from htnn.experiments.paired import evaluation_differences
+
+    differences = evaluation_differences(args.out, args.seed)
+    if differences:
+        print(differences)
     print(f"results in {args.out}")
     return 0

@@ -12,18 +12,25 @@ from htnn.commands.eval import add_backend_arguments, cluster_address, finite_fl
 
 __all__ = ["register", "run", "build_context", "build_options"]
 
-NAMES = ("overall", "radar", "continuity", "drift", "ablation", "sensitivity", "tune", "visual", "all")
 HELP = {
     "overall": "Pr / SR / VNE of HTNN, CANN^DH, FlyNet, HSTNN, ANN^SiamFC, CANN^M per benchmark",
     "radar": "condition-wise radar charts (Pr, SR, VNE) over the benchmark's attributes",
     "continuity": "precision under frame-rate subsampling and HTNN's gain vs sequence discontinuity (VSE)",
     "drift": "instantaneous / accumulative drift failure curves and table",
     "ablation": "representation- / estimation-fusion ablation, relative to Direct Hybrid",
+    "paired": "paired differences (Pr, SR, AUC, VNE) with bootstrap intervals: every tracker vs ANN^SiamFC, "
+    "the ablation steps, by source, frame-rate group and stride (every phase)",
     "sensitivity": "one-parameter-at-a-time sweeps (tau_c, A, k, a, nu_A, nu_M, nu_AM, lambda)",
     "tune": "grid / Optuna search on a training split disjoint from the reported one",
     "visual": "response-map panels and trajectory / offset / IoU triptych",
-    "all": "every experiment, then OUT/report.md",
+    "all": "every experiment, then OUT/report.md opening with the paper's claims and their verdicts",
 }
+#: The subcommands, in the order ``all`` runs them.
+NAMES = tuple(HELP)
+
+
+#: Widest table printed to the terminal; wider ones are only written (Markdown, CSV, LaTeX).
+PRINT_WIDTH = 100
 
 
 def _csv(text: str) -> list[str]:
@@ -83,6 +90,25 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     )
     e.add_argument(
         "--continuity-source", default=None, help="benchmark subsampled by the strides (default: first)"
+    )
+    e.add_argument(
+        "--confidence",
+        type=finite_float,
+        default=0.9,
+        help="level of the bootstrap intervals of the paired differences and claims (default 0.9)",
+    )
+    e.add_argument("--resamples", type=int, default=9999, help="bootstrap resamples (default 9999)")
+    e.add_argument(
+        "--nanotrack",
+        action="store_true",
+        help="also track the NanoTrack family (nanotrack, htnn_nano, ...) for the paired tables; without "
+        "it they join the tables only where their results are already in the cache",
+    )
+    e.add_argument(
+        "--first-phase-only",
+        action="store_true",
+        help="paired tables: subsample each stride K from frame 0 only (default: every phase 0..K-1, pooled "
+        "per sequence; K times fewer frames, a noisier value per sequence)",
     )
     e.add_argument(
         "--params", dest="sweep", type=_csv, default=None, help="sensitivity parameters (default all 8)"
@@ -245,10 +271,18 @@ def build_options(args: argparse.Namespace, ctx) -> object:
             ds = ctx.selections[0].dataset
         train = [Selection(ds, tuple(args.tune_sequences) if args.tune_sequences else None)]
     strides = args.strides or ((1, 3) if args.quick else (1, 2, 3, 6))
+    if args.resamples < 1 or not 0 < args.confidence < 1:
+        raise ValueError("--resamples must be >= 1 and --confidence in (0, 1)")
+    if min(strides) < 1:
+        raise ValueError(f"--strides must be >= 1, got {','.join(map(str, strides))}")
     return dataclasses.replace(
         AllOptions(),
         strides=strides,
         continuity_source=args.continuity_source,
+        confidence=args.confidence,
+        resamples=args.resamples,
+        nanotrack=args.nanotrack,
+        all_phases=not args.first_phase_only,
         sens_params=args.sweep,
         sens_grids=parse_grids(args.grid),
         sens_sequences=args.sens_sequences,
@@ -286,8 +320,14 @@ def run(args: argparse.Namespace) -> int:
                 print(f"report: {Path(args.out) / 'report.md'} ({time.perf_counter() - t0:.0f} s)")
             else:
                 res = run_experiment(args.experiment, ctx, opt)
-                for t in res.tables:
-                    print(t)
+                wide = [t for t in res.tables if max(map(len, t.splitlines())) > PRINT_WIDTH]
+                for t in res.tables:  # a table wider than a terminal stays in its files
+                    if t not in wide:
+                        print(t)
+                if wide:
+                    print(f"{len(wide)} table(s) wider than {PRINT_WIDTH} columns written to {res.out_dir}")
+                if res.data.get("printed"):
+                    print(res.data["printed"])
                 for n in res.notes:
                     print(f"- {n}")
                 for f in res.figures:

@@ -2,13 +2,17 @@
 DTB70, UAV123@10fps).
 
 A folder with one annotation per target (OTB's Jogging) gives one sequence per target (``Jogging-1``,
-``Jogging-2``), as OTB-100 counts them. ``Dudek`` there is a 20-frame copy of the official 1,145 frames,
-kept as a smoke test for the loaders and not counted as a benchmark entry (:data:`SMOKE_TEST_ONLY`).
-They are research data with research-use terms: never copied into the repository, reached in place.
+``Jogging-2``), as OTB-100 counts them. Each sequence's ``dataset`` names the benchmark it comes from (the
+top folder: ``OTB``, ``VOT2015``, ``DTB70``, ``UAV123_10fps``), whatever layout it is read in (DTB70's
+folders are OTB-style), so tables can be split by source. ``Dudek`` there is a 20-frame copy of the
+official 1,145 frames, kept as a smoke test for the loaders and not counted as a benchmark entry
+(:data:`SMOKE_TEST_ONLY`). They are research data with research-use terms: never copied into the
+repository, reached in place.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import warnings
 from pathlib import Path
@@ -23,6 +27,7 @@ __all__ = [
     "dev_sequence_dirs",
     "dev_sequence_entries",
     "dev_sequences",
+    "open_source_sequence",
     "DevData",
     "SMOKE_TEST_ONLY",
 ]
@@ -102,11 +107,24 @@ def dev_sequence_entries(root: Path | None = None) -> list[tuple[str, Path, int 
     return entries
 
 
+def open_source_sequence(root: Path, folder: Path, target: int | None) -> Sequence:
+    """The sequence in ``folder`` (one ``target`` of a multi-target folder), its ``dataset`` the source
+    benchmark: the first folder of its path under the data folder ``root``."""
+    seq = open_sequence(folder, target=target)
+    try:
+        source = Path(folder).relative_to(root).parts[0]
+    except ValueError:  # a folder outside root keeps the name of its layout
+        return seq
+    return dataclasses.replace(seq, dataset=source)
+
+
 def dev_sequences(root: Path | None = None, names: list[str] | None = None) -> list[Sequence]:
     """The development sequences as :class:`Sequence` objects (optionally only ``names``)."""
+    shared = shared_root()
+    base = Path(root) if root is not None else (shared / "data" if shared is not None else Path("."))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)
-        seqs = [open_sequence(folder, target=k) for _, folder, k in dev_sequence_entries(root)]
+        seqs = [open_source_sequence(base, folder, k) for _, folder, k in dev_sequence_entries(root)]
     if names:
         wanted = set(names)
         seqs = [s for s in seqs if s.name in wanted]
@@ -135,4 +153,4 @@ class DevData(BenchmarkDataset):
 
     def _load(self, name: str, entry: object) -> Sequence:
         folder, target = entry  # type: ignore[misc]
-        return open_sequence(Path(folder), target=target)
+        return open_source_sequence(self.root, Path(folder), target)

@@ -13,16 +13,21 @@ attribute values of a CSV with a ``name`` column (the generated benchmark's ``at
 from __future__ import annotations
 
 import csv
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 __all__ = [
     "METRICS",
     "PairedDifference",
+    "GroupDifference",
+    "bootstrap_interval",
     "paired_difference",
+    "group_difference",
+    "differences_by_group",
     "sequences_to_resolve",
     "load_per_sequence",
     "load_groups",
@@ -34,7 +39,7 @@ __all__ = [
 #: Metrics compared (columns of the runner's ``per_sequence.csv``).
 METRICS = ("precision", "success_rate")
 #: Their names in the tables.
-METRIC_LABELS = {"precision": "Pr", "success_rate": "SR"}
+METRIC_LABELS = {"precision": "Pr", "success_rate": "SR", "auc": "AUC", "vne": "VNE"}
 
 
 @dataclass(frozen=True)
@@ -69,6 +74,41 @@ class PairedDifference:
         return round(100 * self.mean, 9) < -tolerance_points
 
 
+def bootstrap_interval(
+    data: tuple[np.ndarray, ...],
+    statistic: Callable[..., Any],
+    confidence: float = 0.9,
+    resamples: int = 9999,
+    seed: int = 0,
+    paired: bool = False,
+) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` over the samples in ``data`` (scipy's bootstrap,
+    seeded: the same data and seed give the same interval). ``statistic(*samples, axis=-1)`` must be
+    vectorised over leading batch axes; ``paired`` resamples the samples' elements together, otherwise
+    each sample is resampled on its own (independent groups)."""
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    from scipy.stats import bootstrap
+
+    res = bootstrap(
+        data,
+        statistic,
+        confidence_level=confidence,
+        n_resamples=resamples,
+        method="percentile",
+        paired=paired,
+        random_state=np.random.default_rng(seed),
+    )
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def _finite_values(values: Sequence[float]) -> np.ndarray:
+    v = np.asarray(values, dtype=np.float64)
+    if not np.isfinite(v).all():
+        raise ValueError("per-sequence values must be finite (drop sequences without a metric first)")
+    return v
+
+
 def paired_difference(
     tracker: Sequence[float],
     baseline: Sequence[float],
@@ -85,8 +125,7 @@ def paired_difference(
         raise ValueError(f"need two equal-length 1-D sequences of values, got {a.shape} and {b.shape}")
     if a.size == 0:
         raise ValueError("no sequences to compare")
-    if not (np.isfinite(a).all() and np.isfinite(b).all()):
-        raise ValueError("per-sequence values must be finite (drop sequences without a metric first)")
+    a, b = _finite_values(a), _finite_values(b)
     if not 0.0 < confidence < 1.0:
         raise ValueError(f"confidence must be in (0, 1), got {confidence}")
     d = a - b
@@ -94,21 +133,54 @@ def paired_difference(
     if d.size < 2 or np.ptp(d) == 0.0:
         low = high = mean
     else:
-        from scipy.stats import bootstrap
-
-        res = bootstrap(
-            (d,),
-            np.mean,
-            confidence_level=confidence,
-            n_resamples=resamples,
-            method="percentile",
-            random_state=np.random.default_rng(seed),
-        )
-        low, high = float(res.confidence_interval.low), float(res.confidence_interval.high)
+        low, high = bootstrap_interval((d,), np.mean, confidence, resamples, seed)
     lower, higher = int((d < 0).sum()), int((d > 0).sum())
     means = float(b.mean()), float(a.mean())
     sd = float(d.std(ddof=1)) if d.size > 1 else 0.0
     return PairedDifference(d.size, *means, mean, low, high, confidence, lower, higher, sd)
+
+
+@dataclass(frozen=True)
+class GroupDifference:
+    """Mean of group ``a`` - mean of group ``b`` (different sequences, so nothing to pair), with a
+    ``confidence`` bootstrap interval that resamples each group on its own."""
+
+    n_a: int
+    n_b: int
+    mean_a: float
+    mean_b: float
+    mean: float
+    low: float
+    high: float
+    confidence: float
+
+    @property
+    def n(self) -> int:
+        """Sequences in both groups."""
+        return self.n_a + self.n_b
+
+
+def _mean_difference(u: np.ndarray, v: np.ndarray, axis: int = -1) -> np.ndarray:
+    return u.mean(axis=axis) - v.mean(axis=axis)
+
+
+def group_difference(
+    a: Sequence[float], b: Sequence[float], confidence: float = 0.9, resamples: int = 9999, seed: int = 0
+) -> GroupDifference:
+    """Difference of the means of two independent groups of per-sequence values (e.g. HTNN's gain on
+    the 25-30 fps sequences against its gain on the 10 fps ones), with a two-sample percentile bootstrap
+    interval. A group of one value has no spread to resample (it enters as a fixed mean); two groups
+    without spread give the point."""
+    x, y = _finite_values(a), _finite_values(b)
+    if x.ndim != 1 or y.ndim != 1 or not x.size or not y.size:
+        raise ValueError(f"need two non-empty 1-D groups of values, got {x.shape} and {y.shape}")
+    mean = float(x.mean() - y.mean())
+    if (x.size < 2 or np.ptp(x) == 0.0) and (y.size < 2 or np.ptp(y) == 0.0):
+        low = high = mean
+    else:
+        samples = tuple(np.repeat(v, 2) if v.size < 2 else v for v in (x, y))  # scipy wants 2 a sample
+        low, high = bootstrap_interval(samples, _mean_difference, confidence, resamples, seed)
+    return GroupDifference(x.size, y.size, float(x.mean()), float(y.mean()), mean, low, high, confidence)
 
 
 def sequences_to_resolve(sd: float, delta: float, confidence: float = 0.9) -> int:
@@ -133,12 +205,12 @@ def sequences_to_resolve(sd: float, delta: float, confidence: float = 0.9) -> in
 
 
 def load_per_sequence(
-    paths: Iterable[str | Path], average: bool = False
+    paths: Iterable[str | Path], average: bool = False, metrics: Sequence[str] = METRICS
 ) -> dict[str, dict[str, dict[str, float]]]:
-    """``{tracker: {sequence: {metric: value}}}`` from runner output folders or ``per_sequence.csv``
-    files. A (tracker, sequence) pair found in several files keeps the first file's value, or with
-    ``average`` the mean over the files (e.g. the phases ``--stride-offset 0..K-1`` of one subsampling:
-    one less noisy value per sequence, still one sample per sequence for the interval)."""
+    """``{tracker: {sequence: {metric: value}}}`` of ``metrics`` (columns) from runner output folders or
+    ``per_sequence.csv`` files. A (tracker, sequence) pair found in several files keeps the first file's
+    value, or with ``average`` the mean over the files (e.g. the phases ``--stride-offset 0..K-1`` of one
+    subsampling: one less noisy value per sequence, still one sample per sequence for the interval)."""
     values: dict[str, dict[str, list[dict[str, float]]]] = {}
     for p in paths:
         p = Path(p)
@@ -147,15 +219,15 @@ def load_per_sequence(
             raise FileNotFoundError(f"no per_sequence.csv at {f} (want an `htnn eval --out` folder)")
         with open(f, newline="") as fh:
             reader = csv.DictReader(fh)
-            missing = {"tracker", "sequence", *METRICS} - set(reader.fieldnames or ())
+            missing = {"tracker", "sequence", *metrics} - set(reader.fieldnames or ())
             if missing:
                 raise ValueError(f"{f}: missing column(s) {', '.join(sorted(missing))}")
             for row in reader:
                 runs = values.setdefault(row["tracker"], {}).setdefault(row["sequence"], [])
                 if average or not runs:
-                    runs.append({m: _number(row[m]) for m in METRICS})
+                    runs.append({m: _number(row[m]) for m in metrics})
     return {
-        t: {q: {m: float(np.mean([r[m] for r in runs])) for m in METRICS} for q, runs in seqs.items()}
+        t: {q: {m: float(np.mean([r[m] for r in runs])) for m in metrics} for q, runs in seqs.items()}
         for t, seqs in values.items()
     }
 
@@ -201,23 +273,39 @@ def compare(
     confidence: float = 0.9,
     resamples: int = 9999,
     seed: int = 0,
+    metrics: Sequence[str] = METRICS,
 ) -> list[dict[str, object]]:
-    """One row per group (``all`` first): n and, per metric, the :class:`PairedDifference` over the
-    sequences both trackers have a finite value for."""
-    for name in (tracker, baseline):
-        if name not in results:
-            raise KeyError(f"no results of tracker {name!r}; found {', '.join(sorted(results))}")
-    common = sorted(set(results[tracker]) & set(results[baseline]))
-    if not common:
-        raise ValueError(f"{tracker} and {baseline} share no sequence")
-    rows = []
+    """One row per group (``all`` first, the others in natural order): n and, per metric, the
+    :class:`PairedDifference` over the sequences both trackers have a finite value for."""
+    common = _common_sequences(results, tracker, baseline)
     ordered = sorted((groups or {}).items(), key=lambda kv: _natural(kv[0]))
-    for gname, members in {"all": set(common), **dict(ordered)}.items():
-        seqs = [s for s in common if s in members]
+    groups_in_order = {"all": set(common), **dict(ordered)}
+    return differences_by_group(
+        results, tracker, baseline, groups_in_order, confidence, resamples, seed, metrics
+    )
+
+
+def differences_by_group(
+    results: Mapping[str, Mapping[str, Mapping[str, float]]],
+    tracker: str,
+    baseline: str,
+    groups: Mapping[str, Iterable[str]],
+    confidence: float = 0.9,
+    resamples: int = 9999,
+    seed: int = 0,
+    metrics: Sequence[str] = METRICS,
+) -> list[dict[str, object]]:
+    """The rows of :func:`compare` for ``groups`` exactly as given (their order kept, no ``all`` row
+    added): one per group holding a sequence both trackers ran, with each metric's difference over the
+    sequences where both values are finite (a metric with none is left out of the row)."""
+    common = set(_common_sequences(results, tracker, baseline))
+    rows = []
+    for gname, members in groups.items():
+        seqs = [s for s in dict.fromkeys(members) if s in common]
         if not seqs:
             continue
         row: dict[str, object] = {"group": gname}
-        for m in METRICS:
+        for m in metrics:
             pairs = [(results[tracker][s][m], results[baseline][s][m]) for s in seqs]
             pairs = [(a, b) for a, b in pairs if np.isfinite(a) and np.isfinite(b)]
             if pairs:
@@ -225,6 +313,18 @@ def compare(
                 row[m] = paired_difference(a, b, confidence, resamples, seed)
         rows.append(row)
     return rows
+
+
+def _common_sequences(
+    results: Mapping[str, Mapping[str, Mapping[str, float]]], tracker: str, baseline: str
+) -> list[str]:
+    for name in (tracker, baseline):
+        if name not in results:
+            raise KeyError(f"no results of tracker {name!r}; found {', '.join(sorted(results))}")
+    common = sorted(set(results[tracker]) & set(results[baseline]))
+    if not common:
+        raise ValueError(f"{tracker} and {baseline} share no sequence")
+    return common
 
 
 def _natural(group: str) -> tuple:
@@ -259,7 +359,7 @@ def format_table(
         if not isinstance(pr, PairedDifference) or not isinstance(sr, PairedDifference):
             continue
         cells = []
-        for label, d in zip(METRIC_LABELS.values(), (pr, sr), strict=True):
+        for label, d in zip((METRIC_LABELS[m] for m in METRICS), (pr, sr), strict=True):
             text = _fmt(d, decimals)
             if tolerance is not None and d.below(tolerance):
                 text = f"**{text}**"

@@ -81,6 +81,15 @@ class SequenceDrift:
         """Instantaneous drift at ``threshold`` (ratio strictly above it with a sharp drop)."""
         return self.failed and self.critical_ratio > threshold
 
+    def failure_fractions(self, thresholds: np.ndarray = DRIFT_THRESHOLDS) -> tuple[float, float]:
+        """(instantaneous, accumulative): the fraction of ``thresholds`` at which this sequence counts as
+        each kind of failure (both 0 without a failure; they sum to 1 with one). Summed over sequences,
+        they are the threshold-averaged counts of the paper's table."""
+        if not self.failed:
+            return 0.0, 0.0
+        inst = float(np.mean(self.critical_ratio > np.asarray(thresholds, dtype=np.float64)))
+        return inst, 1.0 - inst
+
     def kind(self, threshold: float) -> str:
         """``"instantaneous"``, ``"accumulative"`` or ``"none"``."""
         if not self.failed:

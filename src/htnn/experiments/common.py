@@ -114,6 +114,11 @@ class Selection:
     def with_stride(self, stride: int) -> Selection:
         return Selection(dataclasses.replace(self.dataset, stride=stride), self.sequences)
 
+    def with_phase(self, stride: int, offset: int, sequences: Iterable[str]) -> Selection:
+        """``sequences`` subsampled by ``stride`` from frame ``offset`` (one phase of the subsampling)."""
+        ds = dataclasses.replace(self.dataset, stride=stride, stride_offset=offset)
+        return Selection(ds, tuple(sequences))
+
     def describe(self) -> dict[str, Any]:
         d = self.dataset
         return {
@@ -346,6 +351,11 @@ class ExperimentContext:
             if totals and len(groups) > 1:
                 out.append((f"{sel.name} (all)", sel, names))
         return out
+
+    def sequence_key(self, sel: Selection, name: str) -> str:
+        """A sequence's name across every benchmark of the context: ``name``, or ``BENCHMARK:name`` when
+        several benchmarks are given (two may share a name)."""
+        return name if len(self.selections) == 1 else f"{sel.name}:{name}"
 
     def missing_reason(self, role: str) -> str:
         if role == "flynet":

@@ -98,6 +98,7 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
     ctx.cache.ensure((specs[r], sel) for r in DRIFT_ROLES for sel in ctx.selections)
     counts: dict[str, dict[str, DriftCounts]] = {}
     per_seq: dict[str, dict] = {}
+    failures: dict[str, dict[str, dict[str, float]]] = {r: {} for r in DRIFT_ROLES}
     for label, sel, names in ctx.row_groups():
         counts[label] = {}
         per_seq[label] = {}
@@ -109,6 +110,12 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
                     ctx.cache.boxes(specs[r], sel, n), seq.boxes, params, absent=absent_mask(seq)
                 )
                 analyses.append(a)
+                inst, acc = a.failure_fractions()
+                failures[r][ctx.sequence_key(sel, n)] = {
+                    "instantaneous": inst,
+                    "accumulative": acc,
+                    "total": inst + acc,
+                }
                 per_seq[label].setdefault(n, {})[r] = {
                     "failed": a.failed,
                     "onset": a.onset,
@@ -137,6 +144,7 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
             "accumulative": acc,
             "per_dataset": {ds: {r: c.as_dict() for r, c in per.items()} for ds, per in counts.items()},
             "per_sequence": per_seq,
+            "failures": failures,
             "orderings": verdict,
         },
     )
@@ -158,6 +166,5 @@ def run_drift(ctx: ExperimentContext, params: DriftParams | None = None) -> Expe
             f"{'holds' if v['holds_on_means'] else 'does NOT hold'} on the means "
             f"(strictly at {v['fraction_strict']:.0%} of thresholds, weakly at {v['fraction_weak']:.0%})"
         )
-    return ExperimentResult(
-        "drift", "Drift analysis", out, [md], [fig_path], notes, {"orderings": verdict, "counts": counts}
-    )
+    data = {"orderings": verdict, "counts": counts, "failures": failures}
+    return ExperimentResult("drift", "Drift analysis", out, [md], [fig_path], notes, data)

@@ -4,13 +4,16 @@ They read the target from the fake frames of :mod:`htnn.evaluation.testing` (whi
 then spoil chosen frames: ``bad_every=K`` shifts every frame ``i >= 1`` with ``i % K == 0`` by ``dx`` pixels
 (40 by default: outside the 20 px precision threshold and zero overlap); ``jump_at=J`` shifts every frame
 from ``J`` on by ``dx`` (an abrupt jump); ``drift_rate=R`` shifts frame ``i`` by ``R * i`` (slow drift).
-Each ``init`` appends a line to the file named by ``$HTNN_FAKE_COUNTER`` when set (counting tracker runs).
+Each ``init`` appends a line to the file named by ``$HTNN_FAKE_COUNTER`` when set (counting tracker runs);
+each ``update`` sleeps ``$HTNN_FAKE_DELAY`` seconds when set (a slow tracker, so a test sees any re-tracking
+in the time it takes; the delay is no parameter, so it changes no configuration hash).
 With ``record=True`` the tracker keeps ``diagnostics`` with small synthetic S_A / S_C / S_H maps.
 """
 
 from __future__ import annotations
 
 import os
+import time
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,9 +22,19 @@ import numpy as np
 from htnn.experiments.sensitivity import PAPER_DEFAULTS
 from htnn.trackers.base import Tracker
 
-__all__ = ["COUNTER_ENV", "FakeTracker", "fake", "fake_htnn", "FAKE_FACTORIES", "count_inits"]
+__all__ = [
+    "COUNTER_ENV",
+    "DELAY_ENV",
+    "FakeTracker",
+    "fake",
+    "fake_htnn",
+    "FAKE_FACTORIES",
+    "FAKE_NANOTRACK_FACTORIES",
+    "count_inits",
+]
 
 COUNTER_ENV = "HTNN_FAKE_COUNTER"
+DELAY_ENV = "HTNN_FAKE_DELAY"
 
 
 @dataclass
@@ -64,6 +77,9 @@ class FakeTracker(Tracker):
         self.diagnostics = []
 
     def update(self, image: np.ndarray) -> np.ndarray:
+        delay = float(os.environ.get(DELAY_ENV) or 0.0)
+        if delay > 0:
+            time.sleep(delay)
         self.i += 1
         ys, xs = np.nonzero(image[:, :, 0] > 127)
         if len(xs):
@@ -116,8 +132,11 @@ fake_cann_dh = _role(3)
 fake_cann_m = _role(1)
 fake_rep_only = _role(4)
 fake_est_only = _role(6)
+fake_adaptive = _role(5)
+fake_perfect = _role(0)
 
-#: role -> import path of its fake (quality: htnn perfect > est_only > rep_only > cann_dh > siamfc > cann_m).
+#: role -> import path of its fake (quality: htnn perfect > est_only > adaptive > rep_only > cann_dh > siamfc
+#: > cann_m).
 FAKE_FACTORIES = {
     "htnn": "htnn.experiments.fakes:fake_htnn",
     "siamfc": "htnn.experiments.fakes:fake_siamfc",
@@ -125,6 +144,16 @@ FAKE_FACTORIES = {
     "cann_m": "htnn.experiments.fakes:fake_cann_m",
     "htnn_rep_only": "htnn.experiments.fakes:fake_rep_only",
     "htnn_est_only": "htnn.experiments.fakes:fake_est_only",
+    "htnn_adaptive": "htnn.experiments.fakes:fake_adaptive",
+}
+#: The NanoTrack family's fakes: each as good as its SiamFC counterpart (HTNN^NanoTrack perfect).
+FAKE_NANOTRACK_FACTORIES = {
+    "nanotrack": "htnn.experiments.fakes:fake_siamfc",
+    "htnn_nano": "htnn.experiments.fakes:fake_perfect",
+    "cann_dh_nano": "htnn.experiments.fakes:fake_cann_dh",
+    "htnn_nano_rep_only": "htnn.experiments.fakes:fake_rep_only",
+    "htnn_nano_est_only": "htnn.experiments.fakes:fake_est_only",
+    "htnn_adaptive_nano": "htnn.experiments.fakes:fake_adaptive",
 }
 
 

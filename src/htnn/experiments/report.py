@@ -1,4 +1,10 @@
-"""``htnn experiment all``: every Results experiment in turn, then ``OUT/report.md``."""
+"""``htnn experiment all``: every Results experiment in turn, then ``OUT/report.md``.
+
+The report opens with the claims table (:mod:`htnn.experiments.claims`: each of the paper's claims with
+its measured difference, interval and verdict; also ``OUT/claims.csv`` and ``OUT/claims.json``), then what
+the numbers were computed with (:mod:`htnn.experiments.provenance`), then every experiment's tables and
+figures. From a warm cache nothing is tracked, so it re-renders in the time the bootstraps take.
+"""
 
 from __future__ import annotations
 
@@ -8,12 +14,31 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from htnn.experiments.claims import (
+    Bootstrap,
+    Claim,
+    build_claims,
+    narrow_claims,
+    verdict_counts,
+    write_claims,
+)
 from htnn.experiments.common import ExperimentContext, ExperimentResult, Selection, write_json
+from htnn.experiments.provenance import cpu_description, parameters_statement, provenance_lines
 from htnn.files import atomic_write_text
 
 __all__ = ["EXPERIMENTS", "AllOptions", "run_experiment", "run_all", "write_report"]
 
-EXPERIMENTS = ("overall", "radar", "continuity", "drift", "ablation", "sensitivity", "tune", "visual")
+EXPERIMENTS = (
+    "overall",
+    "radar",
+    "continuity",
+    "drift",
+    "ablation",
+    "paired",
+    "sensitivity",
+    "tune",
+    "visual",
+)
 
 
 @dataclass
@@ -22,6 +47,10 @@ class AllOptions:
 
     strides: tuple[int, ...] = (1, 2, 3, 6)
     continuity_source: str | None = None
+    confidence: float = 0.9
+    resamples: int = 9999
+    nanotrack: bool = False
+    all_phases: bool = True
     sens_params: list[str] | None = None
     sens_grids: dict[str, list[float]] = field(default_factory=dict)
     sens_sequences: list[str] | None = None
@@ -64,6 +93,10 @@ def run_experiment(name: str, ctx: ExperimentContext, opt: AllOptions) -> Experi
         from htnn.experiments.ablation import run_ablation
 
         return run_ablation(ctx)
+    if name == "paired":
+        from htnn.experiments.paired import run_paired
+
+        return run_paired(ctx, opt.strides, opt.nanotrack, opt.confidence, opt.resamples, opt.all_phases)
     if name == "sensitivity":
         from htnn.experiments.sensitivity import run_sensitivity
 
@@ -121,9 +154,15 @@ def run_all(ctx: ExperimentContext, opt: AllOptions, log: Any = print) -> list[E
         log(f"[{name}] {timings[name]:.1f} s, {ctx.cache.tracked - before} sequence runs tracked")
         for n in res.notes:
             log(f"[{name}] {n}")
+        if res.data.get("printed"):
+            log(res.data["printed"])
         results.append(res)
+    boot = Bootstrap(opt.confidence, opt.resamples, ctx.cache.seed)
+    claims = build_claims({r.name: r for r in results}, opt.strides, boot)
     total = time.perf_counter() - t_all
-    write_report(ctx, results, timings, skipped, total)
+    write_report(ctx, results, timings, skipped, total, claims, boot)
+    log(parameters_statement(results))
+    log(narrow_claims(claims, boot.confidence))
     return results
 
 
@@ -133,13 +172,30 @@ def write_report(
     timings: dict[str, float],
     skipped: dict[str, str],
     total: float,
+    claims: list[Claim] | None = None,
+    boot: Bootstrap | None = None,
 ) -> Path:
-    """``OUT/report.md``: every table inline, every figure as a relative PNG link."""
+    """``OUT/report.md``: the claims table first, then what the numbers were computed with, then every
+    experiment's tables inline and figures as relative PNG links."""
     out = Path(ctx.out)
     cmd = " ".join(ctx.argv) if ctx.argv else "(python API)"
-    lines = [
-        "# HTNN: the paper's Results experiments",
-        "",
+    boot = boot or Bootstrap(seed=ctx.cache.seed)
+    lines = ["# HTNN: the paper's Results experiments", ""]
+    if claims is not None:
+        n = sum(len(s.names()) for s in ctx.selections)
+        lines += [
+            "## Claims",
+            "",
+            f"Each claim of the paper's Results section, measured on {n} sequences "
+            f"({', '.join(s.name for s in ctx.selections)}): the difference, its "
+            f"{boot.confidence:.0%} percentile bootstrap interval over sequences ({boot.resamples} "
+            f"resamples, seed {boot.seed}) and one verdict. Also `claims.csv`, `claims.json`.",
+            "",
+            write_claims(out, claims, boot, {"command": cmd}).strip(),
+            "",
+        ]
+    lines += provenance_lines(ctx, results)
+    lines += [
         f"Command: `{cmd}`",
         "",
         f"Wall time: {total:.0f} s; sequence runs tracked: {ctx.cache.tracked}, "
@@ -182,6 +238,8 @@ def write_report(
             "skipped": skipped,
             "tracked": ctx.cache.tracked,
             "imported": ctx.cache.imported,
+            "cpu": cpu_description(),
+            "claims": verdict_counts(claims) if claims is not None else None,
         },
     )
     return out / "report.md"

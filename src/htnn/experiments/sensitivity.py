@@ -183,6 +183,13 @@ def run_sensitivity(
         vals = [m for sel in sels for m in ctx.cache.metrics(spec, sel).values()]
         return mean_metric(vals, key)
 
+    def per_sequence(spec: Any, key: str) -> dict[str, float]:
+        return {
+            ctx.sequence_key(sel, n): float(getattr(m, key))
+            for sel in sels
+            for n, m in ctx.cache.metrics(spec, sel).items()
+        }
+
     curves: dict[str, dict[str, list[float]]] = {}
     rows, raw = [], []
     for p in names:
@@ -196,6 +203,7 @@ def run_sensitivity(
             "success_rate": sr,
             metric: y,
             "hash": [ctx.cache.directory(specs[(p, v)], sels[0].dataset).name for v in xs],
+            "per_sequence": [per_sequence(specs[(p, v)], metric) for v in xs],
         }
         for v, a, b in zip(xs, pr, sr, strict=True):
             rows.append(
@@ -260,15 +268,14 @@ def run_sensitivity(
             "metric": metric,
         },
     )
-    return ExperimentResult(
-        "sensitivity",
-        "Parameter sensitivity",
-        out,
-        [md],
-        figures,
-        notes,
-        {"curves": curves, "lambda_verdict": verdict},
-    )
+    data = {
+        "curves": curves,
+        "lambda_verdict": verdict,
+        "metric": metric,
+        "stride": sels[0].dataset.stride,
+        "sequences": n_seq,
+    }
+    return ExperimentResult("sensitivity", "Parameter sensitivity", out, [md], figures, notes, data)
 
 
 def _plot_curve(ax: Any, p: str, c: dict[str, list[float]]) -> None:

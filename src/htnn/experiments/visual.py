@@ -2,12 +2,16 @@
 
 Intervals are chosen from the cached results unless given: for HTNN vs ANN^SiamFC (and vs CANN^DH) the
 window where HTNN's IoU exceeds the other's by the most. The panels re-track the chosen sequence from its
-first frame with ``record=True`` (diagnostics: S_A, S_C, S_H of every frame) up to the window's end.
+first frame with ``record=True`` (diagnostics: S_A, S_C, S_H of every frame) up to the window's end; the
+boxes and the window's maps are kept beside the tracker's cached results
+(``CACHE/<hash>/recorded/<sequence>_<first>_<last>.npz``), so a warm cache draws the panels again without
+tracking.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -23,8 +27,12 @@ from htnn.experiments.common import (
     write_config,
     write_json,
 )
+from htnn.files import atomic_write
 
-__all__ = ["best_window", "choose_intervals", "record_run", "run_visual"]
+__all__ = ["best_window", "choose_intervals", "record_run", "recorded_run", "run_visual"]
+
+#: The response maps the panels draw.
+MAPS = ("S_A", "S_C", "S_H")
 
 COLORS = {"gt": "lime", "htnn": "red", "siamfc": "deepskyblue", "cann_dh": "orange"}
 
@@ -75,6 +83,29 @@ def record_run(spec: Any, seq: Any, last: int) -> tuple[np.ndarray, dict[int, An
         boxes.append(np.asarray(tracker.update(seq.frame(i)), float))
     diags = {int(d.frame): d for d in getattr(tracker, "diagnostics", []) or []}
     return np.stack(boxes), diags
+
+
+def recorded_run(
+    ctx: ExperimentContext, spec: Any, sel: Selection, seq: Any, first: int, last: int
+) -> tuple[np.ndarray, dict[int, Any]]:
+    """:func:`record_run` up to ``last``, its boxes and the maps of frames ``first..last`` kept in the
+    cache (module docstring) and read from there when present."""
+    path = ctx.cache.directory(spec, sel.dataset) / "recorded" / f"{seq.name}_{first}_{last}.npz"
+    if path.is_file():
+        with np.load(path) as f:
+            maps = {
+                t: {k: f[f"{k}_{t}"] for k in MAPS if f"{k}_{t}" in f.files} for t in range(first, last + 1)
+            }
+            return f["boxes"], {t: SimpleNamespace(frame=t, **m) for t, m in maps.items()}
+    boxes, diags = record_run(spec, seq, last)
+    arrays = {"boxes": boxes}
+    for t in range(first, last + 1):
+        for k in MAPS:
+            m = getattr(diags.get(t), k, None)
+            if m is not None:
+                arrays[f"{k}_{t}"] = np.asarray(m)
+    atomic_write(path, lambda f: np.savez_compressed(f, **arrays))
+    return boxes, diags
 
 
 def _crop(image: np.ndarray, boxes: list[np.ndarray]) -> tuple[np.ndarray, float, float]:
@@ -234,7 +265,7 @@ def run_visual(
             seq = sel.dataset.sequence(pick["sequence"])
         st = max(1, min(pick["start"], len(seq) - frames))
         last = st + frames - 1
-        runs = {r: record_run(specs[r], seq, last) for r in ("htnn", other)}
+        runs = {r: recorded_run(ctx, specs[r], sel, seq, st, last) for r in ("htnn", other)}
         fig = _panel(
             seq,
             st,
