@@ -268,7 +268,7 @@ def test_every_claim_is_listed_with_a_verdict_when_experiments_are_missing(tmp_p
     ordering = [c for c in claims if c.section == "Method ordering" and "ANN^SiamFC" in c.short]
     assert len(ordering) == 2 and all(c.verdict == AGREES for c in ordering)
     markdown = claims_table(claims, boot.confidence).markdown()
-    assert all(f"| {i} | {c.statement} |" in markdown for i, c in enumerate(claims, start=1))
+    assert all(f"| {i} | {c.statement} | {c.measure} |" in markdown for i, c in enumerate(claims, start=1))
     printed = narrow_claims(claims, boot.confidence).splitlines()
     assert all(len(line) <= 100 for line in printed)
     assert sum(line[:3].strip().isdigit() for line in printed[1:-1]) == len(claims)

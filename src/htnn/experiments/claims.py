@@ -3,8 +3,10 @@
 Every claim is a direction on a paired difference over sequences (tracker - baseline; the verdict rule is
 :mod:`htnn.experiments.verdicts`), measured from the experiments' per-sequence results:
 
-* method ordering, baselines below ANN^SiamFC, VNE: the paired experiment's stride-1 values
-  (:mod:`htnn.experiments.paired`), all sequences;
+* method ordering: the paired experiment's stride-1 values (:mod:`htnn.experiments.paired`) on the
+  native-rate (25-30 fps) sequences, as the paper excepts its one 10 fps benchmark (GOT-10k) from the
+  claim (all sequences where none states a lower rate);
+* baselines below ANN^SiamFC, VNE: the same values, all sequences;
 * ablation: the same values for the four ablation steps; the size of each step is given beside its
   verdict as a change relative to CANN^DH's mean (the paper reports relative changes);
 * drift: per sequence, the fraction of the 20 thresholds at which it counts as an instantaneous /
@@ -80,7 +82,8 @@ _PR, _SR, _VNE = _M["precision"], _M["success_rate"], _M["vne"]
 
 #: Section -> the paper's words the section's claims test.
 SECTIONS = {
-    "Method ordering": "HTNN achieves the best Pr and SR on eight out of nine datasets (all but GOT-10k)",
+    "Method ordering": "HTNN achieves the best Pr and SR on eight out of nine datasets, with GOT-10k "
+    "[10 fps] being the only exception",
     "Baselines below ANN^SiamFC": "CANN^DH, FlyNet, and HSTNN perform worse than ANN^SiamFC in most cases",
     "Stability (VNE)": "HTNN obtains the best VNE on most datasets",
     "Ablation": "each fusion improves on Direct Hybrid (Overall +39.4 % / +32.2 % Pr / SR with "
@@ -250,9 +253,10 @@ def _versus_claims(
     pairs: tuple[tuple[str, str], ...],
     metrics: tuple[DifferenceMetric, ...],
     direction: int,
+    group: str = ALL,
 ) -> list[Claim]:
-    """``tracker``'s metric claimed higher (``direction`` +1) or lower (-1) than ``baseline``'s, for each
-    pair and metric, with the paper's OTB100 difference beside it."""
+    """``tracker``'s metric claimed higher (``direction`` +1) or lower (-1) than ``baseline``'s on the
+    sequences of ``group``, for each pair and metric, with the paper's OTB100 difference beside it."""
     column = {"precision": 0, "success_rate": 1, "vne": 2}
     sign, word = (">", "higher") if direction > 0 else ("<", "lower")
     out = []
@@ -268,8 +272,9 @@ def _versus_claims(
                 paper=f"{paper:+.{metric.decimals}f} (OTB100)",
                 decimals=metric.decimals,
             )
-            found = paired.difference(tracker, baseline, metric.key)
-            out.append(_paired_claim(claim, found, metric.scale))
+            found = paired.difference(tracker, baseline, metric.key, group=group)
+            note = "" if group == ALL else f"{group} sequences"
+            out.append(_paired_claim(claim, found, metric.scale, note))
     return out
 
 
@@ -278,8 +283,11 @@ OTHER_METHODS = ("cann_dh", "flynet", "hstnn", "siamfc", "cann_m")
 
 
 def _ordering_claims(paired: _Paired) -> list[Claim]:
+    """On the native-rate sequences where a low-rate group exists: the paper makes this claim for its
+    regular-rate benchmarks and excepts the 10 fps one (GOT-10k)."""
     pairs = tuple(("htnn", other) for other in OTHER_METHODS)
-    return _versus_claims(paired, "Method ordering", pairs, (_PR, _SR), +1)
+    group = NATIVE_RATE if (paired.data or {}).get("rate_groups") else ALL
+    return _versus_claims(paired, "Method ordering", pairs, (_PR, _SR), +1, group)
 
 
 def _baseline_claims(paired: _Paired) -> list[Claim]:
@@ -589,15 +597,16 @@ def verdict_counts(claims: list[Claim]) -> dict[str, int]:
 def claims_table(claims: list[Claim], confidence: float = 0.9) -> Table:
     """The claims as one table, a bold row heading each section with the paper's words."""
     level = f"{confidence:.0%}"
-    header = ["#", "Claim", "Measure", f"Measured [{level} CI]", "Verdict", "Paper", "Notes"]
+    header = ["#", "Claim", "Measure", "n", f"Measured [{level} CI]", "Verdict", "Paper", "Notes"]
     rows, raw, bold = [], [], set()
     section = None
     for i, c in enumerate(claims, start=1):
         if c.section != section:
             section = c.section
             bold.add((len(rows), 1))
-            rows.append(["", f'{section} (paper: "{SECTIONS.get(section, "")}")', "", "", "", "", ""])
-        rows.append([str(i), c.statement, c.measure, c.measured, c.verdict, c.paper, c.note])
+            rows.append(["", f'{section} (paper: "{SECTIONS.get(section, "")}")', *[""] * 6])
+        n = "-" if c.n is None else str(c.n)
+        rows.append([str(i), c.statement, c.measure, n, c.measured, c.verdict, c.paper, c.note])
         raw.append(
             [i, c.section, c.statement, c.measure, c.direction, c.margin, c.estimate, c.low, c.high, c.n]
             + [confidence, c.verdict, c.paper, c.note]
