@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import re
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -16,14 +16,18 @@ __all__ = [
     "IMAGE_EXTENSIONS",
     "LayoutWarning",
     "BenchmarkDataset",
+    "text_lines",
     "read_numbers",
     "read_boxes",
     "read_flags",
     "list_images",
+    "sequence_frames",
     "frame_number",
     "select_frame_range",
     "fit_length",
     "match_counts",
+    "select_frames",
+    "pad_initial_box",
 ]
 
 IMAGE_EXTENSIONS = (".jpg", ".jpeg", ".png", ".bmp")
@@ -39,6 +43,21 @@ def _parse_number(token: str) -> float:
     return float(token)  # float() accepts 'NaN', 'nan', 'inf', '1e3', '722.5'
 
 
+def text_lines(path: Path, what: str) -> list[tuple[int, str]]:
+    """The non-blank lines of a text file, stripped, with their 1-based line numbers.
+
+    Every annotation reader goes through here, so that an unreadable file raises the same
+    :class:`LayoutError` naming the file (``cannot read <what> file <path>: <reason>``) and a malformed
+    line can be reported by its number in the file.
+    """
+    try:
+        text = Path(path).read_text(encoding="utf-8-sig", errors="replace")
+    except OSError as exc:
+        raise LayoutError(f"cannot read {what} file {path}: {exc}") from exc
+    stripped = (line.strip() for line in text.splitlines())
+    return [(lineno, line) for lineno, line in enumerate(stripped, start=1) if line]
+
+
 def read_numbers(path: Path, widths: tuple[int, ...] = (4,), what: str = "annotation") -> list[list[float]]:
     """Rows of numbers of a text file (comma, tab, semicolon or whitespace delimited; blank lines skipped).
 
@@ -46,16 +65,9 @@ def read_numbers(path: Path, widths: tuple[int, ...] = (4,), what: str = "annota
     not ``widths`` numbers.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise LayoutError(f"cannot read {what} file {path}: {exc}") from exc
     rows: list[list[float]] = []
     expected = " or ".join(str(w) for w in widths)
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        stripped = line.strip()
-        if not stripped:
-            continue
+    for lineno, stripped in text_lines(path, what):
         tokens = [t for t in _SPLIT.split(stripped) if t]
         try:
             values = [_parse_number(t) for t in tokens]
@@ -81,20 +93,16 @@ def read_boxes(path: Path, what: str = "ground-truth") -> np.ndarray:
 def read_flags(path: Path, what: str = "flag") -> np.ndarray:
     """Per-frame integer flags: one value per line, or all values comma-separated on one line (LaSOT)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise LayoutError(f"cannot read {what} file {path}: {exc}") from exc
     values: list[int] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        for token in (t for t in _SPLIT.split(line.strip()) if t):
+    for lineno, line in text_lines(path, what):
+        for token in (t for t in _SPLIT.split(line) if t):
             try:
                 value = float(token)
             except ValueError:
                 value = math.nan
             if not (math.isfinite(value) and value.is_integer() and abs(value) < 2**62):
                 raise LayoutError(
-                    f"{path}, line {lineno}: malformed {what} value {token!r} in line {line.strip()!r} "
+                    f"{path}, line {lineno}: malformed {what} value {token!r} in line {line!r} "
                     "(expected an integer)"
                 )
             values.append(int(value))
@@ -135,6 +143,27 @@ def list_images(folder: Path, extensions: Iterable[str] = IMAGE_EXTENSIONS) -> l
     else:
         files.sort(key=lambda p: p.name)
     return files
+
+
+def sequence_frames(
+    label: str, frame_dir: Path, first_frames: str, required: Iterable[tuple[str, Path]]
+) -> list[Path]:
+    """The image files of ``frame_dir`` in frame order, once every ``required`` path is present.
+
+    This is the opening every sequence loader shares: ``required`` holds ``(what, path)`` pairs checked in
+    the given order, ``what`` saying what the path should be (``"image folder"``, ``"groundtruth file"``):
+    one whose ``what`` ends in ``folder`` must be a folder, any other a file. The first one absent raises
+    :class:`LayoutError` naming it (``<label>: expected image folder <path>``), and so does a frame folder
+    without images, naming the frame files expected there (``first_frames``, e.g. ``img/0001.jpg``).
+    """
+    for what, path in required:
+        present = path.is_dir() if what.endswith("folder") else path.is_file()
+        if not present:
+            raise LayoutError(f"{label}: expected {what} {path}")
+    frames = list_images(frame_dir)
+    if not frames:
+        raise LayoutError(f"{label}: expected frames {first_frames} ... in {frame_dir}, found no images")
+    return frames
 
 
 def select_frame_range(
@@ -190,6 +219,42 @@ def match_counts(
     return images[:n], boxes[:n]
 
 
+def select_frames(
+    images: list[Path],
+    boxes: np.ndarray,
+    frame_range: tuple[int, int] | None,
+    label: str,
+    anno_path: Path,
+    clip: bool = False,
+) -> tuple[list[Path], np.ndarray]:
+    """The frames of a sequence with their boxes: those of the official ``frame_range`` where the benchmark
+    states one (:func:`select_frame_range`), otherwise every frame paired one to one with a box
+    (:func:`match_counts`, clipping with a warning if ``clip``)."""
+    if frame_range is None:
+        return match_counts(images, boxes, label, anno_path, clip=clip)
+    frames, boxes, _ = select_frame_range(images, boxes, *frame_range, label, anno_path)
+    return frames, boxes
+
+
+def pad_initial_box(
+    boxes: np.ndarray, n_frames: int, label: str, frame_dir: Path, anno_path: Path, test: bool = False
+) -> np.ndarray:
+    """Boxes for ``n_frames`` frames from an annotation that may hold only the first frame's box.
+
+    Test subsets (GOT-10k, TrackingNet) ship the initialisation box alone: a one-row annotation, or any
+    annotation when ``test`` is set, gives its first box followed by NaN rows (unannotated frames, which
+    the metrics skip). Otherwise frame and box counts must be equal; an empty annotation or a mismatch
+    raises naming the counts and the files.
+    """
+    if len(boxes) == 0:
+        raise LayoutError(f"{label}: {anno_path} holds no box")
+    if len(boxes) == n_frames:
+        return boxes
+    if len(boxes) == 1 or test:
+        return np.vstack([boxes[:1], np.full((n_frames - 1, 4), np.nan)])
+    raise LayoutError(f"{label}: {n_frames} frames in {frame_dir} but {len(boxes)} boxes in {anno_path}")
+
+
 class BenchmarkDataset:
     """A sized, iterable, indexable (by position or name) collection of :class:`Sequence` objects.
 
@@ -207,6 +272,21 @@ class BenchmarkDataset:
     def _check_root(self) -> None:
         if not self.root.is_dir():
             raise LayoutError(f"{self.name} root {self.root} does not exist or is not a folder")
+
+    def _add_subfolders(self, parent: Path, is_sequence: Callable[[Path], bool]) -> None:
+        """Enter every subfolder of ``parent`` that ``is_sequence`` accepts, by folder name, sorted.
+
+        For benchmarks without a sequence list, where a folder is a sequence when it holds the
+        annotation the loader reads; the entry is the folder itself.
+        """
+        for folder in sorted(p for p in parent.iterdir() if p.is_dir() and is_sequence(p)):
+            self._entries[folder.name] = folder
+
+    def _require_sequences(self, message: str) -> None:
+        """Raise :class:`LayoutError` with ``message`` (what layout was expected where) if the constructor
+        entered no sequence, so that an empty or misplaced root fails at once rather than at first use."""
+        if not self._entries:
+            raise LayoutError(message)
 
     @property
     def names(self) -> list[str]:

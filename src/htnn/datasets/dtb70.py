@@ -10,7 +10,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from htnn.datasets._common import BenchmarkDataset
-from htnn.datasets.base import LayoutError, Sequence
+from htnn.datasets.base import Sequence
 from htnn.datasets.otb import load_otb_sequence
 
 __all__ = ["DTB70", "DTB70_ATTRIBUTES", "DTB70_ATTRIBUTE_DESCRIPTIONS"]
@@ -41,14 +41,13 @@ class DTB70(BenchmarkDataset):
         super().__init__(root)
         self.clip = clip
         self._check_root()
-        for seq_dir in sorted(p for p in self.root.iterdir() if p.is_dir()):
-            if (seq_dir / "img").is_dir() and (seq_dir / "groundtruth_rect.txt").is_file():
-                self._entries[seq_dir.name] = seq_dir
-        if not self._entries:
-            raise LayoutError(
-                f"no DTB70 sequence under {self.root}: expected <root>/<Seq>/img/00001.jpg and "
-                f"<root>/<Seq>/groundtruth_rect.txt"
-            )
+        self._add_subfolders(
+            self.root, lambda d: (d / "img").is_dir() and (d / "groundtruth_rect.txt").is_file()
+        )
+        self._require_sequences(
+            f"no DTB70 sequence under {self.root}: expected <root>/<Seq>/img/00001.jpg and "
+            f"<root>/<Seq>/groundtruth_rect.txt"
+        )
 
     def _load(self, name: str, entry: object) -> Sequence:
         seq_dir: Path = entry  # type: ignore[assignment]

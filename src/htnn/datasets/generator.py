@@ -162,16 +162,17 @@ def _p(attrs: str, fps: int, frames: int, scene: int) -> SequencePlan:
     return SequencePlan(tuple(a for a in attrs.split() if a), fps, frames, scene)
 
 
+def _camera_pair(attrs: str, fps: int, frames: int, scene: int) -> tuple[SequencePlan, SequencePlan]:
+    """A plan and the same plan with ``camera_motion`` added: one scene, so the pair isolates the camera."""
+    return _p(attrs, fps, frames, scene), _p(f"{attrs} camera_motion", fps, frames, scene)
+
+
 # 12 test sequences: every attribute at least once, 240/60/30/10 fps, four camera on/off pairs.
 TEST_SCHEDULE: tuple[SequencePlan, ...] = (
-    _p("", 240, 120, 0),
-    _p("camera_motion", 240, 120, 0),
-    _p("scale_variation deformation", 60, 100, 1),
-    _p("scale_variation deformation camera_motion", 60, 100, 1),
-    _p("occlusion distractors", 30, 90, 2),
-    _p("occlusion distractors camera_motion", 30, 90, 2),
-    _p("fast_motion motion_blur", 10, 60, 3),
-    _p("fast_motion motion_blur camera_motion", 10, 60, 3),
+    *_camera_pair("", 240, 120, 0),
+    *_camera_pair("scale_variation deformation", 60, 100, 1),
+    *_camera_pair("occlusion distractors", 30, 90, 2),
+    *_camera_pair("fast_motion motion_blur", 10, 60, 3),
     _p("out_of_view illumination", 30, 90, 4),
     _p("low_resolution distractors", 10, 60, 5),
     _p("illumination occlusion low_resolution", 60, 100, 6),

@@ -12,7 +12,14 @@ from pathlib import Path
 
 import numpy as np
 
-from htnn.datasets._common import BenchmarkDataset, list_images, read_boxes, read_flags
+from htnn.datasets._common import (
+    BenchmarkDataset,
+    pad_initial_box,
+    read_boxes,
+    read_flags,
+    sequence_frames,
+    text_lines,
+)
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = ["GOT10k", "GOT10K_SUBSETS", "GOT10K_META_ATTRIBUTES", "read_meta_info", "load_got10k_sequence"]
@@ -34,13 +41,8 @@ _LABELS = ("absence", "cover", "cut_by_image")
 def read_meta_info(path: Path) -> dict[str, str]:
     """The ``key: value`` pairs of a GOT-10k ``meta_info.ini`` (the ``[METAINFO]`` header is skipped)."""
     meta: dict[str, str] = {}
-    try:
-        lines = Path(path).read_text(encoding="utf-8-sig", errors="replace").splitlines()
-    except OSError as exc:
-        raise LayoutError(f"cannot read GOT-10k meta file {path}: {exc}") from exc
-    for line in lines:
-        line = line.strip()
-        if not line or line.startswith(("[", "#", ";")):
+    for _, line in text_lines(path, "GOT-10k meta"):
+        if line.startswith(("[", "#", ";")):
             continue
         sep = ":" if ":" in line and ("=" not in line or line.index(":") < line.index("=")) else "="
         key, _, value = line.partition(sep)
@@ -53,23 +55,12 @@ def load_got10k_sequence(
 ) -> Sequence:
     """One GOT-10k-style sequence folder (frames, ``groundtruth.txt``, optional label and meta files)."""
     label = f"{dataset} sequence {name!r}"
-    if not seq_dir.is_dir():
-        raise LayoutError(f"{label}: expected sequence folder {seq_dir}")
     anno = seq_dir / "groundtruth.txt"
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected groundtruth file {anno}")
-    frames = list_images(seq_dir)
-    if not frames:
-        raise LayoutError(f"{label}: expected frames 00000001.jpg ... in {seq_dir}, found no images")
-    boxes = read_boxes(anno)
+    frames = sequence_frames(
+        label, seq_dir, "00000001.jpg", (("sequence folder", seq_dir), ("groundtruth file", anno))
+    )
     n = len(frames)
-    if len(boxes) == 0:
-        raise LayoutError(f"{label}: {anno} holds no box")
-    if len(boxes) < n and len(boxes) == 1:
-        # test subset: only the first frame is annotated
-        boxes = np.vstack([boxes, np.full((n - 1, 4), np.nan)])
-    elif len(boxes) != n:
-        raise LayoutError(f"{label}: {n} frames in {seq_dir} but {len(boxes)} boxes in {anno}")
+    boxes = pad_initial_box(read_boxes(anno), n, label, seq_dir, anno)
     extra: dict[str, np.ndarray] = {}
     for key in _LABELS:
         path = seq_dir / f"{key}.label"
@@ -132,13 +123,11 @@ class GOT10k(BenchmarkDataset):
                 else:
                     self._missing[seq] = f"listed in {list_file} but expected folder {seq_dir} is absent"
         else:
-            for seq_dir in sorted(p for p in subset_dir.iterdir() if (p / "groundtruth.txt").is_file()):
-                self._entries[seq_dir.name] = seq_dir
-        if not self._entries:
-            raise LayoutError(
-                f"no GOT-10k {subset} sequence under {subset_dir}: expected list.txt and "
-                f"<seq>/00000001.jpg + <seq>/groundtruth.txt"
-            )
+            self._add_subfolders(subset_dir, lambda d: (d / "groundtruth.txt").is_file())
+        self._require_sequences(
+            f"no GOT-10k {subset} sequence under {subset_dir}: expected list.txt and "
+            f"<seq>/00000001.jpg + <seq>/groundtruth.txt"
+        )
 
     def meta(self, name: str) -> dict[str, str]:
         """All ``meta_info.ini`` entries of sequence ``name`` (empty if it has none)."""

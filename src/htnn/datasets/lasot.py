@@ -20,10 +20,10 @@ import numpy as np
 from htnn.datasets._common import (
     BenchmarkDataset,
     fit_length,
-    list_images,
     match_counts,
     read_boxes,
     read_flags,
+    sequence_frames,
 )
 from htnn.datasets.base import LayoutError, Sequence
 
@@ -157,13 +157,8 @@ def load_lasot_sequence(
     label = f"{dataset} sequence {name!r}"
     img_dir = seq_dir / "img"
     anno = seq_dir / "groundtruth.txt"
-    if not img_dir.is_dir():
-        raise LayoutError(f"{label}: expected image folder {img_dir}")
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected groundtruth file {anno}")
-    images = list_images(img_dir)
-    if not images:
-        raise LayoutError(f"{label}: expected frames img/00000001.jpg ... in {img_dir}, found no images")
+    required = (("image folder", img_dir), ("groundtruth file", anno))
+    images = sequence_frames(label, img_dir, "img/00000001.jpg", required)
     frames, boxes = match_counts(images, read_boxes(anno), label, anno, clip=clip)
     extra: dict[str, np.ndarray] = {}
     for key in ("full_occlusion", "out_of_view"):
@@ -171,13 +166,7 @@ def load_lasot_sequence(
         if path.is_file():
             extra[key] = fit_length(read_flags(path, key), len(frames), path, key)
     return Sequence(
-        name=name,
-        frame_paths=frames,
-        boxes=boxes,
-        attributes=attributes,
-        fps=None,
-        extra=extra,
-        dataset=dataset,
+        name=name, frame_paths=frames, boxes=boxes, attributes=attributes, extra=extra, dataset=dataset
     )
 
 
@@ -229,11 +218,10 @@ class LaSOT(BenchmarkDataset):
                     self._entries[seq] = flat
                 else:
                     self._missing[seq] = f"expected sequence folder {nested}"
-        if not self._entries:
-            raise LayoutError(
-                f"no LaSOT {subset} sequence under {self.root}: expected "
-                f"<root>/<class>/<class>-<N>/img/00000001.jpg and groundtruth.txt"
-            )
+        self._require_sequences(
+            f"no LaSOT {subset} sequence under {self.root}: expected "
+            f"<root>/<class>/<class>-<N>/img/00000001.jpg and groundtruth.txt"
+        )
 
     def nlp(self, name: str) -> str:
         """The language description (``nlp.txt``) of sequence ``name``, or '' if it has none."""

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from htnn.datasets._common import BenchmarkDataset, list_images
+from htnn.datasets._common import BenchmarkDataset, sequence_frames, text_lines
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = ["NfS", "NfS30", "NfS240", "read_nfs_annotation", "load_nfs_sequence"]
@@ -24,15 +24,8 @@ __all__ = ["NfS", "NfS30", "NfS240", "read_nfs_annotation", "load_nfs_sequence"]
 def read_nfs_annotation(path: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Boxes (N x 4 ``x, y, w, h``) and per-row ``frame_num``/``lost``/``occluded``/``generated``."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise LayoutError(f"cannot read NfS annotation file {path}: {exc}") from exc
     rows: list[list[float]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        stripped = line.strip()
-        if not stripped:
-            continue
+    for lineno, stripped in text_lines(path, "NfS annotation"):
         tokens = stripped.split(None, 9)
         try:
             if len(tokens) < 9:
@@ -59,13 +52,8 @@ def load_nfs_sequence(
 ) -> Sequence:
     """One NfS sequence at ``fps`` (30 or 240), frame/box counts reconciled as the module docstring says."""
     label = f"{dataset} sequence {name!r}"
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected annotation file {anno}")
-    if not frame_dir.is_dir():
-        raise LayoutError(f"{label}: expected frame folder {frame_dir}")
-    frames = list_images(frame_dir)
-    if not frames:
-        raise LayoutError(f"{label}: expected frames 00001.jpg ... in {frame_dir}, found no images")
+    required = (("annotation file", anno), ("frame folder", frame_dir))
+    frames = sequence_frames(label, frame_dir, "00001.jpg", required)
     boxes, extra = read_nfs_annotation(anno)
     n_rows = len(boxes)
     if n_rows != len(frames) and abs(n_rows / len(frames) - 8) < 1:
@@ -94,19 +82,17 @@ class NfS(BenchmarkDataset):
         self.fps = int(fps)
         self.name = f"NfS{self.fps}"
         self._check_root()
-        for seq_dir in sorted(p for p in self.root.iterdir() if p.is_dir()):
-            anno = seq_dir / str(self.fps) / f"{seq_dir.name}.txt"
-            if anno.is_file():
-                self._entries[seq_dir.name] = (seq_dir / str(self.fps) / seq_dir.name, anno)
-        if not self._entries:
-            raise LayoutError(
-                f"no NfS sequence under {self.root}: expected <root>/<seq>/{self.fps}/<seq>/00001.jpg "
-                f"and <root>/<seq>/{self.fps}/<seq>.txt"
-            )
+        self._add_subfolders(self.root, lambda d: (d / str(self.fps) / f"{d.name}.txt").is_file())
+        self._require_sequences(
+            f"no NfS sequence under {self.root}: expected <root>/<seq>/{self.fps}/<seq>/00001.jpg "
+            f"and <root>/<seq>/{self.fps}/<seq>.txt"
+        )
 
     def _load(self, name: str, entry: object) -> Sequence:
-        frame_dir, anno = entry  # type: ignore[misc]
-        return load_nfs_sequence(name, frame_dir, anno, fps=self.fps, dataset=self.name)
+        fps_dir = Path(entry) / str(self.fps)  # type: ignore[arg-type]
+        return load_nfs_sequence(
+            name, fps_dir / name, fps_dir / f"{name}.txt", fps=self.fps, dataset=self.name
+        )
 
 
 class NfS30(NfS):

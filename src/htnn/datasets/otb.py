@@ -18,13 +18,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from htnn.datasets._common import (
-    BenchmarkDataset,
-    list_images,
-    match_counts,
-    read_boxes,
-    select_frame_range,
-)
+from htnn.datasets._common import BenchmarkDataset, read_boxes, select_frames, sequence_frames
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = [
@@ -245,25 +239,11 @@ def load_otb_sequence(
     """
     label = f"{dataset} sequence {name!r}"
     img_dir = seq_dir / "img"
-    if not img_dir.is_dir():
-        raise LayoutError(f"{label}: expected image folder {img_dir}")
-    if not anno_path.is_file():
-        raise LayoutError(f"{label}: expected groundtruth file {anno_path}")
-    images = list_images(img_dir)
-    if not images:
-        raise LayoutError(f"{label}: expected frames img/0001.jpg ... in {img_dir}, found no images")
-    boxes = read_boxes(anno_path)
-    if frame_range is not None:
-        frames, boxes, _ = select_frame_range(images, boxes, *frame_range, label, anno_path)
-    else:
-        frames, boxes = match_counts(images, boxes, label, anno_path, clip=clip)
+    required = (("image folder", img_dir), ("groundtruth file", anno_path))
+    images = sequence_frames(label, img_dir, "img/0001.jpg", required)
+    frames, boxes = select_frames(images, read_boxes(anno_path), frame_range, label, anno_path, clip=clip)
     return Sequence(
-        name=name,
-        frame_paths=frames,
-        boxes=boxes,
-        attributes=otb_attributes(name),
-        fps=None,
-        dataset=dataset,
+        name=name, frame_paths=frames, boxes=boxes, attributes=otb_attributes(name), dataset=dataset
     )
 
 
@@ -304,11 +284,10 @@ class OTB(BenchmarkDataset):
             self._scan()
         else:
             self._official(strict)
-        if not self._entries:
-            raise LayoutError(
-                f"no {self.name} sequence found under {self.root}: expected <root>/<Seq>/img/0001.jpg "
-                f"and <root>/<Seq>/groundtruth_rect.txt"
-            )
+        self._require_sequences(
+            f"no {self.name} sequence found under {self.root}: expected <root>/<Seq>/img/0001.jpg "
+            f"and <root>/<Seq>/groundtruth_rect.txt"
+        )
         self._aliases = {_alias(n): n for n in self._entries}
 
     def _official(self, strict: bool) -> None:

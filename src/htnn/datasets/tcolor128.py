@@ -9,7 +9,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from htnn.datasets._common import BenchmarkDataset, list_images, read_boxes, read_numbers, select_frame_range
+from htnn.datasets._common import (
+    BenchmarkDataset,
+    read_boxes,
+    read_numbers,
+    select_frame_range,
+    sequence_frames,
+)
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = ["TColor128", "load_tcolor128_sequence"]
@@ -21,13 +27,9 @@ def load_tcolor128_sequence(name: str, seq_dir: Path, *, dataset: str = "TColor1
     img_dir = seq_dir / "img"
     anno = seq_dir / f"{name}_gt.txt"
     range_file = seq_dir / f"{name}_frames.txt"
-    if not img_dir.is_dir():
-        raise LayoutError(f"{label}: expected image folder {img_dir}")
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected groundtruth file {anno}")
-    images = list_images(img_dir)
-    if not images:
-        raise LayoutError(f"{label}: expected frames img/0001.jpg ... in {img_dir}, found no images")
+    images = sequence_frames(
+        label, img_dir, "img/0001.jpg", (("image folder", img_dir), ("groundtruth file", anno))
+    )
     boxes = read_boxes(anno)
     if range_file.is_file():
         rows = read_numbers(range_file, (2,), "frame range")
@@ -53,14 +55,11 @@ class TColor128(BenchmarkDataset):
     def __init__(self, root: str | Path) -> None:
         super().__init__(root)
         self._check_root()
-        for seq_dir in sorted(p for p in self.root.iterdir() if p.is_dir()):
-            if (seq_dir / f"{seq_dir.name}_gt.txt").is_file():
-                self._entries[seq_dir.name] = seq_dir
-        if not self._entries:
-            raise LayoutError(
-                f"no TColor128 sequence under {self.root}: expected <root>/<Seq>/img/0001.jpg, "
-                f"<root>/<Seq>/<Seq>_gt.txt and <Seq>_frames.txt"
-            )
+        self._add_subfolders(self.root, lambda d: (d / f"{d.name}_gt.txt").is_file())
+        self._require_sequences(
+            f"no TColor128 sequence under {self.root}: expected <root>/<Seq>/img/0001.jpg, "
+            f"<root>/<Seq>/<Seq>_gt.txt and <Seq>_frames.txt"
+        )
 
     def _load(self, name: str, entry: object) -> Sequence:
         return load_tcolor128_sequence(name, entry, dataset=self.name)  # type: ignore[arg-type]

@@ -11,9 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-import numpy as np
-
-from htnn.datasets._common import BenchmarkDataset, list_images, read_boxes
+from htnn.datasets._common import BenchmarkDataset, pad_initial_box, read_boxes, sequence_frames
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = ["TrackingNet", "TRACKINGNET_TRAIN_CHUNKS", "load_trackingnet_sequence"]
@@ -26,24 +24,9 @@ def load_trackingnet_sequence(
 ) -> Sequence:
     """One TrackingNet sequence; with ``test`` (or a one-row annotation) boxes after the first are NaN."""
     label = f"{dataset} sequence {name!r}"
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected annotation file {anno}")
-    if not frame_dir.is_dir():
-        raise LayoutError(f"{label}: expected frame folder {frame_dir}")
-    frames = list_images(frame_dir)
-    if not frames:
-        raise LayoutError(f"{label}: expected frames 0.jpg, 1.jpg ... in {frame_dir}, found no images")
-    boxes = read_boxes(anno)
-    if len(boxes) == 0:
-        raise LayoutError(f"{label}: {anno} holds no box")
-    if len(boxes) != len(frames):
-        if len(boxes) == 1 or test:
-            first = boxes[:1]
-            boxes = np.vstack([first, np.full((len(frames) - 1, 4), np.nan)])
-        else:
-            raise LayoutError(
-                f"{label}: {len(frames)} frames in {frame_dir} but {len(boxes)} boxes in {anno}"
-            )
+    required = (("annotation file", anno), ("frame folder", frame_dir))
+    frames = sequence_frames(label, frame_dir, "0.jpg, 1.jpg", required)
+    boxes = pad_initial_box(read_boxes(anno), len(frames), label, frame_dir, anno, test=test)
     return Sequence(name=name, frame_paths=frames, boxes=boxes, fps=30.0, dataset=dataset)
 
 
@@ -89,11 +72,10 @@ class TrackingNet(BenchmarkDataset):
                 )
             for anno in sorted(anno_dir.glob("*.txt")):
                 self._entries.setdefault(anno.stem, (folder / "frames" / anno.stem, anno))
-        if not self._entries:
-            raise LayoutError(
-                f"no TrackingNet {subset} sequence under {self.root}: expected "
-                f"{'TEST' if subset == 'test' else 'TRAIN_<k>'}/anno/<seq>.txt and .../frames/<seq>/0.jpg"
-            )
+        self._require_sequences(
+            f"no TrackingNet {subset} sequence under {self.root}: expected "
+            f"{'TEST' if subset == 'test' else 'TRAIN_<k>'}/anno/<seq>.txt and .../frames/<seq>/0.jpg"
+        )
 
     def _load(self, name: str, entry: object) -> Sequence:
         frame_dir, anno = entry  # type: ignore[misc]

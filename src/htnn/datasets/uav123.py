@@ -17,13 +17,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from htnn.datasets._common import (
-    BenchmarkDataset,
-    list_images,
-    match_counts,
-    read_boxes,
-    select_frame_range,
-)
+from htnn.datasets._common import BenchmarkDataset, read_boxes, select_frames, sequence_frames
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = [
@@ -233,24 +227,16 @@ def load_uav_sequence(
 ) -> Sequence:
     """One UAV123-style sequence: frames of ``frame_dir`` (the official range if given) + ``anno`` boxes."""
     label = f"{dataset} sequence {name!r}"
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected annotation file {anno}")
-    if not frame_dir.is_dir():
-        raise LayoutError(f"{label}: expected frame folder {frame_dir}")
-    images = list_images(frame_dir)
-    if not images:
-        raise LayoutError(f"{label}: expected frames 000001.jpg ... in {frame_dir}, found no images")
+    required = (("annotation file", anno), ("frame folder", frame_dir))
+    images = sequence_frames(label, frame_dir, "000001.jpg", required)
     boxes = read_boxes(anno)
-    if frame_range is not None:
+    if frame_range is not None and len(boxes) != frame_range[1] - frame_range[0] + 1:
         start, end = frame_range
-        if len(boxes) != end - start + 1:
-            raise LayoutError(
-                f"{label}: official range {start}-{end} is {end - start + 1} frames but {anno} has "
-                f"{len(boxes)} boxes"
-            )
-        frames, boxes, _ = select_frame_range(images, boxes, start, end, label, anno)
-    else:
-        frames, boxes = match_counts(images, boxes, label, anno, clip=True)
+        raise LayoutError(
+            f"{label}: official range {start}-{end} is {end - start + 1} frames but {anno} has "
+            f"{len(boxes)} boxes"
+        )
+    frames, boxes = select_frames(images, boxes, frame_range, label, anno, clip=True)
     return Sequence(name=name, frame_paths=frames, boxes=boxes, fps=fps, dataset=dataset)
 
 
@@ -291,8 +277,7 @@ class UAV123(BenchmarkDataset):
                 self._missing[seq] = f"expected annotation file {anno_dir / (seq + '.txt')}"
         for seq in sorted(set(present) - set(table)):
             self._entries[seq] = (data_dir / seq, present[seq], None)
-        if not self._entries:
-            raise LayoutError(f"no {key} sequence under {self.root}: expected {anno_dir}/<seq>.txt files")
+        self._require_sequences(f"no {key} sequence under {self.root}: expected {anno_dir}/<seq>.txt files")
 
     def _load(self, name: str, entry: object) -> Sequence:
         frame_dir, anno, frame_range = entry  # type: ignore[misc]

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from htnn.datasets._common import BenchmarkDataset, fit_length, list_images, read_flags, read_numbers
+from htnn.datasets._common import BenchmarkDataset, fit_length, read_flags, read_numbers, sequence_frames
 from htnn.datasets.base import LayoutError, Sequence
 
 __all__ = [
@@ -85,14 +85,9 @@ def load_vot_sequence(name: str, seq_dir: Path, *, box_mode: str = "area", datas
     """One VOT-style sequence folder (frames in ``color/`` or the folder itself, ``groundtruth.txt``)."""
     label = f"{dataset} sequence {name!r}"
     anno = seq_dir / "groundtruth.txt"
-    if not seq_dir.is_dir():
-        raise LayoutError(f"{label}: expected sequence folder {seq_dir}")
-    if not anno.is_file():
-        raise LayoutError(f"{label}: expected groundtruth file {anno}")
     frame_dir = seq_dir / "color" if (seq_dir / "color").is_dir() else seq_dir
-    frames = list_images(frame_dir)
-    if not frames:
-        raise LayoutError(f"{label}: expected frames 00000001.jpg ... in {frame_dir}, found no images")
+    required = (("sequence folder", seq_dir), ("groundtruth file", anno))
+    frames = sequence_frames(label, frame_dir, "00000001.jpg", required)
     rows = read_numbers(anno, (4, 8), "VOT region")
     polygons = np.full((len(rows), 8), np.nan)
     boxes = np.full((len(rows), 4), np.nan)
@@ -149,13 +144,11 @@ class VOT(BenchmarkDataset):
                 else:
                     self._missing[seq] = f"listed in {list_file} but expected folder {self.root / seq}"
         else:
-            for seq_dir in sorted(p for p in self.root.iterdir() if (p / "groundtruth.txt").is_file()):
-                self._entries[seq_dir.name] = seq_dir
-        if not self._entries:
-            raise LayoutError(
-                f"no {self.name} sequence under {self.root}: expected list.txt and "
-                f"<seq>/00000001.jpg (or <seq>/color/00000001.jpg) + <seq>/groundtruth.txt"
-            )
+            self._add_subfolders(self.root, lambda d: (d / "groundtruth.txt").is_file())
+        self._require_sequences(
+            f"no {self.name} sequence under {self.root}: expected list.txt and "
+            f"<seq>/00000001.jpg (or <seq>/color/00000001.jpg) + <seq>/groundtruth.txt"
+        )
 
     def _load(self, name: str, entry: object) -> Sequence:
         return load_vot_sequence(name, entry, box_mode=self.box_mode, dataset=self.name)  # type: ignore[arg-type]

@@ -38,6 +38,8 @@ from htnn.evaluation.store import TrackerResults
 __all__ = ["BACKENDS", "BackendUnavailableError", "TrackingError", "run_item", "execute", "progress_bar"]
 
 BACKENDS = ("local", "dask", "ray")
+#: What every backend calls, in this process, with the summary of each finished item (``run_item``'s).
+ItemFinished = Callable[[dict[str, Any]], None]
 _THREAD_VARIABLES = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS")
 
 
@@ -201,9 +203,7 @@ def execute(
     return done
 
 
-def _run_local_pool(
-    items: list[WorkItem], workers: int, threads: int, finished: Callable[[dict[str, Any]], None]
-) -> None:
+def _run_local_pool(items: list[WorkItem], workers: int, threads: int, finished: ItemFinished) -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     before = set(multiprocessing.active_children())
@@ -233,11 +233,7 @@ def _run_local_pool(
 
 
 def _run_dask(
-    items: list[WorkItem],
-    workers: int,
-    threads: int,
-    address: str | None,
-    finished: Callable[[dict[str, Any]], None],
+    items: list[WorkItem], workers: int, threads: int, address: str | None, finished: ItemFinished
 ) -> None:
     try:
         from distributed import Client, LocalCluster
@@ -282,11 +278,7 @@ def _ray_item(item: WorkItem, threads: int) -> dict[str, Any]:
 
 
 def _run_ray(
-    items: list[WorkItem],
-    workers: int,
-    threads: int,
-    address: str | None,
-    finished: Callable[[dict[str, Any]], None],
+    items: list[WorkItem], workers: int, threads: int, address: str | None, finished: ItemFinished
 ) -> None:
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 import zipfile
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +27,8 @@ from htnn.files import atomic_write, atomic_write_text
 __all__ = ["FORMATS", "export_got10k", "export_trackingnet", "export_results"]
 
 FORMATS = ("got10k", "trackingnet")
+#: A folder argument: a path as text or any path object.
+PathArg = str | os.PathLike
 
 
 def _boxes_text(boxes: np.ndarray) -> str:
@@ -70,55 +72,63 @@ def _load_boxes(box_file: Path) -> np.ndarray:
     return np.loadtxt(box_file, delimiter=",", ndmin=2)
 
 
-def export_got10k(
-    tracker_dir: str | os.PathLike,
-    dest: str | os.PathLike,
-    sequences: Iterable[str] | None = None,
-    name: str | None = None,
-) -> Path:
-    """Write ``dest/<name>/<seq>/<seq>_001.txt`` + ``<seq>_time.txt`` and zip them to ``dest/<name>.zip``."""
-    src = Path(tracker_dir)
-    name = name or src.name
-    root = Path(dest) / name
-    members = []
-    for seq in _sequences(src, sequences):
-        box_file, time_file = result_paths(src, seq)
-        boxes = _load_boxes(box_file)
-        atomic_write_text(root / seq / f"{seq}_001.txt", _boxes_text(boxes))
-        times = np.loadtxt(time_file, ndmin=1) if time_file.is_file() else np.full(len(boxes), np.nan)
-        atomic_write_text(root / seq / f"{seq}_time.txt", "".join(f"{t:.8f}\n" for t in times))
-        members += [f"{seq}/{seq}_001.txt", f"{seq}/{seq}_time.txt"]
-    return _zip(root, members, Path(dest) / f"{name}.zip")
+def _write_got10k(src: Path, root: Path, seq: str) -> list[str]:
+    """``<seq>/<seq>_001.txt`` (boxes) and ``<seq>/<seq>_time.txt`` (per-frame seconds, NaN if unknown)."""
+    box_file, time_file = result_paths(src, seq)
+    boxes = _load_boxes(box_file)
+    atomic_write_text(root / seq / f"{seq}_001.txt", _boxes_text(boxes))
+    times = np.loadtxt(time_file, ndmin=1) if time_file.is_file() else np.full(len(boxes), np.nan)
+    atomic_write_text(root / seq / f"{seq}_time.txt", "".join(f"{t:.8f}\n" for t in times))
+    return [f"{seq}/{seq}_001.txt", f"{seq}/{seq}_time.txt"]
 
 
-def export_trackingnet(
-    tracker_dir: str | os.PathLike,
-    dest: str | os.PathLike,
-    sequences: Iterable[str] | None = None,
-    name: str | None = None,
-) -> Path:
-    """Write ``dest/<name>/<seq>.txt`` and zip them (files at the zip root) to ``dest/<name>.zip``."""
-    src = Path(tracker_dir)
-    name = name or src.name
-    root = Path(dest) / name
-    members = []
-    for seq in _sequences(src, sequences):
-        box_file, _ = result_paths(src, seq)
-        atomic_write_text(root / f"{seq}.txt", _boxes_text(_load_boxes(box_file)))
-        members.append(f"{seq}.txt")
-    return _zip(root, members, Path(dest) / f"{name}.zip")
+def _write_trackingnet(src: Path, root: Path, seq: str) -> list[str]:
+    """``<seq>.txt`` (boxes), at the root of the submission."""
+    box_file, _ = result_paths(src, seq)
+    atomic_write_text(root / f"{seq}.txt", _boxes_text(_load_boxes(box_file)))
+    return [f"{seq}.txt"]
+
+
+#: format -> writer of one sequence's submission files (returns their paths relative to the folder zipped)
+_SEQUENCE_WRITERS: dict[str, Callable[[Path, Path, str], list[str]]] = {
+    "got10k": _write_got10k,
+    "trackingnet": _write_trackingnet,
+}
 
 
 def export_results(
     fmt: str,
-    tracker_dir: str | os.PathLike,
-    dest: str | os.PathLike,
+    tracker_dir: PathArg,
+    dest: PathArg,
     sequences: Iterable[str] | None = None,
     name: str | None = None,
 ) -> Path:
-    """Export one tracker's results in ``fmt`` (``"got10k"`` or ``"trackingnet"``); returns the zip."""
-    if fmt == "got10k":
-        return export_got10k(tracker_dir, dest, sequences, name)
-    if fmt == "trackingnet":
-        return export_trackingnet(tracker_dir, dest, sequences, name)
-    raise ValueError(f"unknown export format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    """Export one tracker's results in ``fmt`` (``"got10k"`` or ``"trackingnet"``); returns the zip.
+
+    The files are written to ``dest/<name>/`` (``name`` defaults to the tracker folder's name) and zipped
+    to ``dest/<name>.zip``; the formats differ only in the files written per sequence.
+    """
+    if fmt not in _SEQUENCE_WRITERS:
+        raise ValueError(f"unknown export format {fmt!r}; choose one of {', '.join(FORMATS)}")
+    write_sequence = _SEQUENCE_WRITERS[fmt]
+    src = Path(tracker_dir)
+    name = name or src.name
+    root = Path(dest) / name
+    members: list[str] = []
+    for seq in _sequences(src, sequences):
+        members += write_sequence(src, root, seq)
+    return _zip(root, members, Path(dest) / f"{name}.zip")
+
+
+def export_got10k(
+    tracker_dir: PathArg, dest: PathArg, sequences: Iterable[str] | None = None, name: str | None = None
+) -> Path:
+    """Write ``dest/<name>/<seq>/<seq>_001.txt`` + ``<seq>_time.txt`` and zip them to ``dest/<name>.zip``."""
+    return export_results("got10k", tracker_dir, dest, sequences, name)
+
+
+def export_trackingnet(
+    tracker_dir: PathArg, dest: PathArg, sequences: Iterable[str] | None = None, name: str | None = None
+) -> Path:
+    """Write ``dest/<name>/<seq>.txt`` and zip them (files at the zip root) to ``dest/<name>.zip``."""
+    return export_results("trackingnet", tracker_dir, dest, sequences, name)

@@ -210,33 +210,30 @@ def run(
     se_chi = bootstrap_se(_m("chi"), (eA, eC), B, rng)
     se_sAC = bootstrap_se(_m("s_AC"), (eA, eC), B, rng)
     eps = ann.next_order(setup)
-    # Leading order in n: the relative o(1/n) remainder is of the size of ann.next_order (the same
-    # Hessian-to-curvature ratio enters the CANN's linearisation through f*), doubled for variances. The
-    # derived rows add the propagated driven-amplitude spread.
-    checks.append(
-        check_close(
+
+    def leading_order(name: str, key: str, sim: float, se: float, order: int, note: str):
+        """The row of constant ``key`` to leading order in n: the relative o(1/n) remainder is of the size
+        of ann.next_order (the same Hessian-to-curvature ratio enters the CANN's linearisation through
+        f*), ``order`` 2 for variances, 1 for their ratios; the derived row adds the propagated
+        driven-amplitude spread."""
+        return check_close(
             "Prop2",
-            "s_C = tr Sigma_C (rad^2)",
-            pc["s_C"],
-            mo["s_C"],
-            se_sC,
-            model_tol=2 * eps * pc["s_C"],
-            theory_derived=dd["s_C"],
-            model_tol_derived=2 * eps * dd["s_C"] + sp("s_C"),
-            note="Eq. sigma_C_2d_main",
+            name,
+            pc[key],
+            sim,
+            se,
+            model_tol=order * eps * pc[key],
+            theory_derived=dd[key],
+            model_tol_derived=order * eps * dd[key] + sp(key),
+            note=note,
         )
+
+    checks.append(
+        leading_order("s_C = tr Sigma_C (rad^2)", "s_C", mo["s_C"], se_sC, 2, "Eq. sigma_C_2d_main")
     )
     checks.append(
-        check_close(
-            "Prop2",
-            "kappa-bar = sqrt(s_C / s_A)",
-            pc["kappa_bar"],
-            mo["kappa"],
-            se_k,
-            model_tol=eps * pc["kappa_bar"],
-            theory_derived=dd["kappa_bar"],
-            model_tol_derived=eps * dd["kappa_bar"] + sp("kappa_bar"),
-            note="Eq. variance_ratio_main",
+        leading_order(
+            "kappa-bar = sqrt(s_C / s_A)", "kappa_bar", mo["kappa"], se_k, 1, "Eq. variance_ratio_main"
         )
     )
     checks.append(
@@ -250,31 +247,9 @@ def run(
         )
     )
     checks.append(
-        check_close(
-            "Prop2",
-            "chi_AC = s_AC / sqrt(s_A s_C)",
-            pc["chi_AC"],
-            mo["chi"],
-            se_chi,
-            model_tol=eps * pc["chi_AC"],
-            theory_derived=dd["chi_AC"],
-            model_tol_derived=eps * dd["chi_AC"] + sp("chi_AC"),
-            note="Eq. sac_chi_appendix",
-        )
+        leading_order("chi_AC = s_AC / sqrt(s_A s_C)", "chi_AC", mo["chi"], se_chi, 1, "Eq. sac_chi_appendix")
     )
-    checks.append(
-        check_close(
-            "Prop2",
-            "s_AC (rad^2)",
-            pc["s_AC"],
-            mo["s_AC"],
-            se_sAC,
-            model_tol=2 * eps * pc["s_AC"],
-            theory_derived=dd["s_AC"],
-            model_tol_derived=2 * eps * dd["s_AC"] + sp("s_AC"),
-            note="Eq. sac_appendix",
-        )
-    )
+    checks.append(leading_order("s_AC (rad^2)", "s_AC", mo["s_AC"], se_sAC, 2, "Eq. sac_appendix"))
 
     series: dict = {"alpha_paper": pc["alpha"], "alpha_derived": dd["alpha"]}
     # Informational sweeps: alpha vs |Delta| / a, kappa-bar vs a (the a of the main run reuses its samples).

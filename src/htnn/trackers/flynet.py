@@ -42,6 +42,7 @@ from htnn.images import as_rgb
 from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.siamfc.checkpoints import CheckpointError, load_state_dict_strict, read_model_checkpoint
 from htnn.trackers.base import Tracker, validate_box
+from htnn.trackers.checkpoint_config import CheckpointConfig
 
 __all__ = [
     "FLYNET_FORMAT",
@@ -67,7 +68,7 @@ LUMINANCE = (0.299, 0.587, 0.114)
 
 
 @dataclass(frozen=True)
-class FlyNetConfig:
+class FlyNetConfig(CheckpointConfig):
     """The FlyNet architecture (paper appendix defaults).
 
     Attributes:
@@ -128,17 +129,6 @@ class FlyNetConfig:
     def winners(self) -> int:
         """Units set to 1 by winner-take-all: round(wta_fraction * code_dim) (256)."""
         return max(1, int(round(self.wta_fraction * self.code_dim)))
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> FlyNetConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown FlyNet config keys: {', '.join(unknown)}")
-        return cls(**data)
 
 
 # --- the fixed coding stage -------------------------------------------------------------------------

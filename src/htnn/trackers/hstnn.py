@@ -47,6 +47,7 @@ from htnn.siamfc.checkpoints import (
 )
 from htnn.siamfc.network import SiamNet
 from htnn.trackers.base import Tracker, validate_box
+from htnn.trackers.checkpoint_config import CheckpointConfig
 from htnn.weights import resolve_weights
 
 __all__ = [
@@ -68,7 +69,7 @@ HSTNN_FORMAT = "htnn-hstnn-head/1"
 
 
 @dataclass(frozen=True)
-class HSTNNConfig:
+class HSTNNConfig(CheckpointConfig):
     """The temporal head (paper appendix defaults).
 
     Attributes:
@@ -94,17 +95,6 @@ class HSTNNConfig:
             raise ValueError(f"kernel must be odd and positive, got {self.kernel}")
         if not 0.0 <= self.decay <= 1.0:
             raise ValueError(f"decay must lie in [0, 1], got {self.decay}")
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
-
-    @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> HSTNNConfig:
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ValueError(f"unknown HSTNN config keys: {', '.join(unknown)}")
-        return cls(**data)
 
 
 class _FastSigmoidSpike(torch.autograd.Function):
