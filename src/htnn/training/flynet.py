@@ -25,26 +25,19 @@ import numpy as np
 import torch
 
 from htnn.datasets.base import Sequence
-from htnn.files import atomic_write_text
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.trackers.flynet import FlyNet, FlyNetConfig, load_flynet, pair_vectors, save_flynet
 from htnn.training.config import FlyNetTrainConfig
-from htnn.training.device import pick_device
 from htnn.training.losses import balanced_bce_loss, logistic_labels
 from htnn.training.pairs import PairDataset, pair_dataset
-from htnn.training.resume import STATE_NAME, open_run, restore_train_state, save_train_state, seed_everything
-from htnn.training.sampling import EpochSampler, make_loader, seeded_permutation
+from htnn.training.resume import save_train_state
+from htnn.training.sampling import seeded_sampler
 from htnn.training.scaffold import (
-    CONFIG_NAME,
-    EPOCH_LOG_FIELDS,
-    LOG_NAME,
-    CsvLog,
     EpochHooks,
-    Position,
-    StepLog,
     TrainResult,
-    run_epochs,
-    saved_on_interrupt,
+    resume_position,
+    run_single_process,
+    start_run,
 )
 from htnn.training.transforms import box_center_yx
 
@@ -120,15 +113,9 @@ def build_flynet_dataset(
 
 def train_flynet(cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None = None) -> TrainResult:
     """Run (or resume) FlyNet training (paper appendix); see the module docstring for the outputs."""
-    device = pick_device(cfg.device)
-    out = open_run(cfg)
-    state_path = out / STATE_NAME
-
-    seed_everything(cfg.seed)
+    device, out, state_path = start_run(cfg)
     dataset = build_flynet_dataset(cfg, sequences)
-    sampler = EpochSampler(len(dataset), seeded_permutation(len(dataset), cfg.seed))
-    if len(dataset) // cfg.batch_size < 1:
-        raise ValueError(f"an epoch of {len(dataset)} pairs gives no full batch of {cfg.batch_size}")
+    sampler = seeded_sampler(len(dataset), cfg.batch_size, cfg.seed)
 
     net = (
         load_flynet(cfg.init_checkpoint)
@@ -139,15 +126,7 @@ def train_flynet(cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None
     optimizer = torch.optim.SGD(
         net.parameters(), lr=cfg.lr_start, momentum=cfg.momentum, weight_decay=cfg.weight_decay
     )
-    pos = Position()
-    if cfg.resume and state_path.is_file():
-        state = restore_train_state(state_path, cfg, net, optimizer)
-        pos = Position(int(state["epoch"]), int(state["batch"]), int(state["iteration"]))
-        log.info(
-            "resuming %s at epoch %d, batch %d, iteration %d", out, pos.epoch + 1, pos.batch, pos.iteration
-        )
-
-    atomic_write_text(out / CONFIG_NAME, cfg.to_json() + "\n")
+    pos, _ = resume_position(cfg, state_path, net, optimizer)
 
     def save_state() -> None:
         save_train_state(state_path, net, optimizer, cfg, **dataclasses.asdict(pos))
@@ -170,12 +149,9 @@ def train_flynet(cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None
         path = save_flynet(net, out / f"flynet_e{done}.pth", {"epoch": done, "iteration": pos.iteration})
         log.info("epoch %d done (iteration %d), checkpoint %s", done, pos.iteration, path)
 
-    loader = make_loader(dataset, cfg.batch_size, sampler, cfg.num_workers, device)
     hooks = EpochHooks(start_epoch, step, end_epoch, save_state)
     net.train()
-    csv_log = CsvLog(out / LOG_NAME, EPOCH_LOG_FIELDS, pos.iteration)
-    with StepLog(csv_log) as steps, saved_on_interrupt(save_state, state_path):
-        run_epochs(cfg, loader, sampler, pos, steps, cfg.batch_size, hooks, "flynet epoch", cfg.progress)
+    steps = run_single_process(cfg, dataset, sampler, pos, hooks, device, out, "flynet epoch")
 
     final = save_flynet(net, out / "flynet_last.pth", {"epoch": pos.epoch, "iteration": pos.iteration})
     return steps.result(out, pos.epoch, pos.iteration, final)

@@ -12,6 +12,7 @@ __all__ = [
     "EpochOrder",
     "EpochSampler",
     "seeded_permutation",
+    "seeded_sampler",
     "distributed_permutation",
     "in_order",
     "make_loader",
@@ -61,6 +62,14 @@ def seeded_permutation(length: int, seed: int) -> EpochOrder:
         return torch.randperm(length, generator=g).tolist()
 
     return order
+
+
+def seeded_sampler(length: int, batch_size: int, seed: int) -> EpochSampler:
+    """One process's sampler over epochs of ``length`` items in :func:`seeded_permutation` order; raises
+    ValueError where an epoch holds no full batch of ``batch_size``."""
+    if length // batch_size < 1:
+        raise ValueError(f"an epoch of {length} pairs gives no full batch of {batch_size}")
+    return EpochSampler(length, seeded_permutation(length, seed))
 
 
 def distributed_permutation(dataset: Dataset, world: int, rank: int, seed: int) -> EpochOrder:

@@ -1,8 +1,10 @@
 """The epoch loop every trainer shares, and what it records: log rows, losses, progress, the result.
 
-:func:`run_epochs` runs SiamFC's and FlyNet's epochs from any position (epoch, batch within the epoch,
-iteration), saving the resume state (:mod:`htnn.training.resume`) where it must; the HSTNN trainer,
-counted in iterations only, uses the same :class:`StepLog`. The rest of the loop's pieces:
+:func:`run_epochs` runs SiamFC's, FlyNet's and NanoTrack's epochs from any position (epoch, batch within
+the epoch, iteration), saving the resume state (:mod:`htnn.training.resume`) where it must; the HSTNN
+trainer, counted in iterations only, uses the same :class:`StepLog`. A one-process trainer (FlyNet,
+NanoTrack) opens its run with :func:`start_run`, restores where it stopped with :func:`resume_position`
+and runs its epochs with :func:`run_single_process`. The rest of the loop's pieces:
 :mod:`htnn.training.sampling` (the epoch's items from any batch on) and :mod:`htnn.training.device`
 (device and torchrun processes).
 """
@@ -24,10 +26,13 @@ from typing import Any, NamedTuple
 import numpy as np
 import torch
 from torch import nn
+from torch.utils.data import Dataset
 
 from htnn.files import atomic_write_text
-from htnn.training.config import PairRunConfig
-from htnn.training.sampling import EpochSampler
+from htnn.training.config import PairRunConfig, RunConfig
+from htnn.training.device import pick_device
+from htnn.training.resume import STATE_NAME, open_run, restore_train_state, seed_everything
+from htnn.training.sampling import EpochSampler, make_loader
 
 __all__ = [
     "LOG_NAME",
@@ -35,12 +40,15 @@ __all__ = [
     "EPOCH_LOG_FIELDS",
     "TrainResult",
     "Position",
+    "start_run",
+    "resume_position",
     "CsvLog",
     "StepLog",
     "progress_bar",
     "saved_on_interrupt",
     "EpochHooks",
     "run_epochs",
+    "run_single_process",
     "parameter_digest",
 ]
 
@@ -75,6 +83,46 @@ class Position:
 
 
 # --- the run folder and the resume state ------------------------------------------------------------
+def start_run(cfg: RunConfig) -> tuple[torch.device, Path, Path]:
+    """A one-process run's device, output folder (:func:`htnn.training.resume.open_run`, ``cfg`` written
+    to its ``config.json``) and resume-state path, with the global generators seeded from ``cfg.seed``."""
+    device = pick_device(cfg.device)
+    out = open_run(cfg)
+    atomic_write_text(out / CONFIG_NAME, cfg.to_json() + "\n")
+    seed_everything(cfg.seed)
+    return device, out, out / STATE_NAME
+
+
+def resume_position(
+    cfg: RunConfig,
+    state_path: Path,
+    model: nn.Module,
+    optimizer: torch.optim.Optimizer,
+    announce: bool = True,
+) -> tuple[Position, dict[str, Any] | None]:
+    """Where a run starts, and the resume state it starts from (None for a fresh run).
+
+    With ``cfg.resume`` and a state at ``state_path``, the model, optimizer and generators are restored
+    (:func:`htnn.training.resume.restore_train_state`) and the saved position is returned with the state
+    (for the trainer's own entries: the scheduler, ...); otherwise the start. ``announce`` logs which.
+    """
+    if not (cfg.resume and state_path.is_file()):
+        if cfg.resume and announce:
+            log.info("no %s yet: starting a fresh run", state_path)
+        return Position(), None
+    state = restore_train_state(state_path, cfg, model, optimizer)
+    pos = Position(int(state["epoch"]), int(state["batch"]), int(state["iteration"]))
+    if announce:
+        log.info(
+            "resuming %s at epoch %d, batch %d, iteration %d",
+            state_path.parent,
+            pos.epoch + 1,
+            pos.batch,
+            pos.iteration,
+        )
+    return pos, state
+
+
 class CsvLog:
     """``log.csv``, one row per iteration; rows past ``iteration`` (written after the resume state was last
     saved) are dropped on opening, so that a resumed run's log reads as the uninterrupted run's."""
@@ -244,6 +292,25 @@ def run_epochs(
         pos.batch = 0
         hooks.end_epoch(pos.epoch)
         hooks.save_state()
+
+
+def run_single_process(
+    cfg: PairRunConfig,
+    dataset: Dataset,
+    sampler: EpochSampler,
+    position: Position,
+    hooks: EpochHooks,
+    device: torch.device,
+    out: Path,
+    desc: str,
+) -> StepLog:
+    """:func:`run_epochs` for a run in one process: its DataLoader, ``log.csv`` from ``position`` on, and
+    the resume state saved on Ctrl-C. Returns the run's :class:`StepLog` (for :meth:`StepLog.result`)."""
+    loader = make_loader(dataset, cfg.batch_size, sampler, cfg.num_workers, device)
+    csv_log = CsvLog(out / LOG_NAME, EPOCH_LOG_FIELDS, position.iteration)
+    with StepLog(csv_log) as steps, saved_on_interrupt(hooks.save_state, out / STATE_NAME):
+        run_epochs(cfg, loader, sampler, position, steps, cfg.batch_size, hooks, desc, cfg.progress)
+    return steps
 
 
 def parameter_digest(net: nn.Module, buffers: bool = True) -> str:

@@ -51,14 +51,7 @@ from htnn.training.config import SiamFCTrainConfig
 from htnn.training.device import Distributed, pick_device, setup_distributed
 from htnn.training.losses import BalancedLoss
 from htnn.training.pairs import PairDataset, pair_dataset
-from htnn.training.resume import (
-    STATE_NAME,
-    module_state,
-    open_run,
-    restore_train_state,
-    save_train_state,
-    seed_everything,
-)
+from htnn.training.resume import STATE_NAME, module_state, open_run, save_train_state, seed_everything
 from htnn.training.sampling import EpochSampler, distributed_permutation, make_loader
 from htnn.training.scaffold import (
     CONFIG_NAME,
@@ -70,6 +63,7 @@ from htnn.training.scaffold import (
     StepLog,
     TrainResult,
     parameter_digest,
+    resume_position,
     run_epochs,
     saved_on_interrupt,
 )
@@ -166,21 +160,9 @@ def _train(
     scheduler = torch.optim.lr_scheduler.ExponentialLR(optimizer, gamma=cfg.gamma)
     criterion = BalancedLoss(cfg.r_pos, cfg.r_neg)
 
-    pos = Position()
-    if cfg.resume and state_path.is_file():
-        state = restore_train_state(state_path, cfg, net, optimizer)
+    pos, state = resume_position(cfg, state_path, net, optimizer, announce=ctx.main)
+    if state is not None:
         scheduler.load_state_dict(state["scheduler"])
-        pos = Position(int(state["epoch"]), int(state["batch"]), int(state["iteration"]))
-        if ctx.main:
-            log.info(
-                "resuming %s at epoch %d, batch %d, iteration %d",
-                out,
-                pos.epoch + 1,
-                pos.batch,
-                pos.iteration,
-            )
-    elif cfg.resume and ctx.main:
-        log.info("no %s yet: starting a fresh run", state_path)
     if ctx.world > 1:
         _check_same_position(pos, ctx, device, out)
     # The schedule follows this run's epochs (a resumed run may extend the schedule).
