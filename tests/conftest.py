@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -42,3 +43,15 @@ def check_pinned_digest(digest: str, expected: str) -> None:
     if platform != DIGEST_PLATFORM:
         pytest.skip(f"training digests were recorded on torch {DIGEST_PLATFORM}, this is {platform}")
     assert digest == expected
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread() -> Iterator[None]:
+    """One intra-op torch thread for a test module (``pytest.mark.usefixtures``): on a shared 2-core
+    machine more threads contend and run slower."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

@@ -14,7 +14,8 @@ import pytest
 from htnn.commands import train as cmd
 from htnn.training.cli import config_from_args, flag_of
 
-# The flags ``htnn train MODEL`` had before they were built from the configs: every one must stay.
+# The flags ``htnn train MODEL`` had before they were built from the configs (NanoTrack's: those it was
+# introduced with): every one must stay.
 EARLIER_FLAGS = {
     "siamfc": "--data --out --dataset --subset --epochs --batch-size --lr-start --lr-end --momentum "
     "--weight-decay --max-iterations --pairs-per-epoch --pairs-per-seq --max-frame-gap --search-size "
@@ -24,6 +25,12 @@ EARLIER_FLAGS = {
     "--no-noise-filter --seed --resume --workers --state-every --device --no-progress --epochs --lr-start "
     "--lr-end --momentum --weight-decay --pairs-per-epoch --pairs-per-seq --max-frame-gap --max-translation "
     "--projection-seed --init",
+    "nanotrack": "--data --out --dataset --subset --epochs --batch-size --lr-start --lr-end --momentum "
+    "--weight-decay --max-iterations --pairs-per-epoch --pairs-per-seq --max-frame-gap --max-stretch "
+    "--max-shift --exemplar-shift --exemplar-stretch --warmup-epochs --warmup-lr --negative-pairs "
+    "--max-positives --max-negatives --negative-pair-cells --cls-weight --loc-weight --clip --train-layers "
+    "--train-layers-epoch --backbone-lr-factor --bgr-input --no-bgr-input --noise-filter --no-noise-filter "
+    "--seed --resume --init --workers --state-every --device --no-progress",
     "hstnn": "--data --siamfc --out --dataset --subset --iterations --batch-size --segment-len --lr "
     "--weight-decay --clip --sigma --center-weight --hidden --save-every --bf16 --no-bf16 --seed --resume "
     "--workers --device --no-progress",
@@ -31,6 +38,7 @@ EARLIER_FLAGS = {
 REQUIRED = {
     "siamfc": "--data D --out O",
     "flynet": "--data D --out O",
+    "nanotrack": "--data D --out O",
     "hstnn": "--data D --out O --siamfc S",
 }
 

@@ -13,9 +13,10 @@ import torch
 
 from htnn.datasets.base import Sequence
 from htnn.siamfc.network import SiamNet
-from htnn.training.config import FlyNetTrainConfig, HSTNNTrainConfig, SiamFCTrainConfig
+from htnn.training.config import FlyNetTrainConfig, HSTNNTrainConfig, NanoTrackTrainConfig, SiamFCTrainConfig
 from htnn.training.flynet import train_flynet
 from htnn.training.hstnn import train_hstnn
+from htnn.training.nanotrack import train_nanotrack
 from htnn.training.resume import STATE_NAME, TrainStateError, load_train_state, rng_states, set_rng_states
 from htnn.training.sampling import EpochSampler, in_order, seeded_permutation
 from htnn.training.scaffold import CsvLog
@@ -62,7 +63,7 @@ def test_a_pickled_object_is_refused_naming_the_file(tmp_path: Path) -> None:
         load_train_state(tmp_path / "junk.pt")
 
 
-@pytest.mark.parametrize("trainer", ["siamfc", "flynet", "hstnn"])
+@pytest.mark.parametrize("trainer", ["siamfc", "flynet", "nanotrack", "hstnn"])
 def test_every_trainer_refuses_a_pickled_object_on_resume(trainer: str, tmp_path: Path) -> None:
     out = tmp_path / "run"
     path = _hostile_state(out / STATE_NAME)
@@ -75,6 +76,9 @@ def test_every_trainer_refuses_a_pickled_object_on_resume(trainer: str, tmp_path
             train_flynet(
                 FlyNetTrainConfig(batch_size=2, pairs_per_epoch=4, noise_filter=False, **common), _sequences()
             )
+        elif trainer == "nanotrack":
+            cfg = NanoTrackTrainConfig(batch_size=2, pairs_per_epoch=4, noise_filter=False, **common)
+            train_nanotrack(cfg, _sequences())
         else:
             siamfc = tmp_path / "siamfc.pth"
             torch.save(SiamNet().state_dict(), siamfc)

@@ -43,7 +43,7 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "htnn.commands.experiment",
         "the paper's Results experiments (overall, radar, continuity, drift, ablation, ...)",
     ),
-    "train": ("htnn.commands.train", "train a model (siamfc, flynet, hstnn)"),
+    "train": ("htnn.commands.train", "train a model (siamfc, flynet, nanotrack, hstnn)"),
     "generate": (
         "htnn.commands.generate",
         "generate the synthetic benchmark (GOT-10k layout) from scikit-image's photographs",

@@ -1,4 +1,4 @@
-"""``htnn train MODEL ...``: train the SiamFC branch or the FlyNet / HSTNN baselines.
+"""``htnn train MODEL ...``: train the SiamFC branch or the FlyNet / HSTNN baselines, fine-tune NanoTrack.
 
 Each model's flags are built from its config dataclass (:mod:`htnn.training.config`); torch and the
 trainer are imported only when a training command runs, so building the parser stays cheap.
@@ -12,7 +12,13 @@ import importlib
 from dataclasses import dataclass
 
 from htnn.training.cli import add_config_arguments, config_from_args, run_and_report
-from htnn.training.config import FlyNetTrainConfig, HSTNNTrainConfig, RunConfig, SiamFCTrainConfig
+from htnn.training.config import (
+    FlyNetTrainConfig,
+    HSTNNTrainConfig,
+    NanoTrackTrainConfig,
+    RunConfig,
+    SiamFCTrainConfig,
+)
 
 __all__ = ["register", "TRAINERS", "Trainer"]
 
@@ -46,6 +52,18 @@ TRAINERS: dict[str, Trainer] = {
         "labels at the displaced target, class-balanced BCE, SGD momentum 0.9, weight decay 5e-4, "
         "lr 1e-3 -> 1e-5 exponential, batch 64, 10 epochs. Writes OUT/flynet_e{epoch}.pth (+ .json), "
         "OUT/flynet_last.pth, OUT/train_state.pt, OUT/config.json, OUT/log.csv.",
+    ),
+    "nanotrack": Trainer(
+        NanoTrackTrainConfig,
+        "htnn.training.nanotrack:train_nanotrack",
+        "fine-tune the NanoTrack v2 branch from its checkpoint",
+        "Fine-tune NanoTrack v2 from the bundled nanotrackv2.pth (or --init FILE) with the published recipe: "
+        "point labels (positive in the target's central ellipse), cross-entropy + linear IoU loss, SGD "
+        "momentum 0.9, weight decay 1e-4, clipping 10, warm-up 0.001 -> 0.005 then log decay to 0.0005, "
+        "batch 32, 20% negative pairs; the backbone frozen unless --train-layers N. Writes a folder laid out "
+        "like the published one (OUT/nanotrackv2.pth, OUT/nanotrack_backbone_sim.onnx, "
+        "OUT/nanotrack_head_sim.onnx: htnn track --tracker nanotrack --weights OUT), "
+        "OUT/nanotrack_e{epoch}.pth, OUT/train_state.pt, OUT/config.json, OUT/log.csv.",
     ),
     "hstnn": Trainer(
         HSTNNTrainConfig,

@@ -2,7 +2,8 @@
 
 Three inference engines behind one interface (:mod:`.network`: ONNX Runtime, a PyTorch port and
 ``cv2.dnn``), the tracking steps of OpenCV's ``cv2.TrackerNano`` (:mod:`.tracker`, constants in
-:mod:`.params`), and the bundled v2 weights (:mod:`.weights`).
+:mod:`.params`), the bundled v2 weights (:mod:`.weights`), and the writing of a (fine-tuned) network as
+the published files (:mod:`.export`; the fine-tuning is :mod:`htnn.training.nanotrack`).
 """
 
 from htnn.nanotrack.network import (

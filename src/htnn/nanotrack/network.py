@@ -10,7 +10,8 @@ Input convention (what ``cv2.TrackerNano`` feeds its backbone): the crop's RGB c
   does in OpenCV.
 * :class:`TorchNanoTrack` is a port built from ``nanotrackv2.pth`` (:mod:`.backbone`, :mod:`.head`),
   batch norms folded into the convolutions for inference; the template half of the head's
-  correlation is computed once per template.
+  correlation is computed once per template. The unfolded module, :class:`NanoTrackV2`, is what
+  training fine-tunes.
 * :class:`OpenCVDnnNanoTrack` (the default) runs the ONNX pair under ``cv2.dnn``, bit-identical to the
 network inside
   ``cv2.TrackerNano`` (for exact reproduction of OpenCV's tracks).
@@ -22,6 +23,7 @@ All return the raw head outputs: classification logits (2 x S x S) and positive 
 from __future__ import annotations
 
 import abc
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -38,11 +40,15 @@ from htnn.nanotrack.weights import NanoTrackWeights, bundled_weights
 __all__ = [
     "ENGINES",
     "NanoTrackNetwork",
+    "NanoTrackV2",
     "OnnxNanoTrack",
     "TorchNanoTrack",
     "OpenCVDnnNanoTrack",
     "load_network",
     "to_blob",
+    "read_checkpoint",
+    "network_state",
+    "fold_batchnorms",
 ]
 
 #: Engine names accepted by :func:`load_network`.
@@ -173,11 +179,21 @@ def _any_spatial_size(path: Path) -> bytes:
     return model.SerializeToString()
 
 
-class _TorchV2(nn.Module):
+class NanoTrackV2(nn.Module):
+    """NanoTrack v2 as a plain PyTorch module: backbone and head under the checkpoint's names.
+
+    Unfolded (batch norms kept), so it trains; :class:`TorchNanoTrack` is the same module with the batch
+    norms folded for inference. ``forward`` maps exemplar crops (B x 3 x 127 x 127) and search crops
+    (B x 3 x 255 x 255), float32 0..255, to logits (B x 2 x 16 x 16) and distances (B x 4 x 16 x 16).
+    """
+
     def __init__(self) -> None:
         super().__init__()
         self.backbone = MobileNetV3SmallV2()
         self.ban_head = DepthwiseBAN(channels=self.backbone.out_channels)
+
+    def forward(self, exemplar: torch.Tensor, search: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.ban_head(self.backbone(exemplar), self.backbone(search))
 
 
 class TorchNanoTrack(NanoTrackNetwork):
@@ -197,8 +213,8 @@ class TorchNanoTrack(NanoTrackNetwork):
         if threads is not None:
             torch.set_num_threads(int(threads))
         self.version = w.version
-        net = _TorchV2()
-        net.load_state_dict(_load_state_dict(w.checkpoint), strict=True)
+        net = NanoTrackV2()
+        net.load_state_dict(network_state(w.checkpoint), strict=True)
         net.eval()
         fold_batchnorms(net)
         self.net = net
@@ -226,8 +242,8 @@ class TorchNanoTrack(NanoTrackNetwork):
         return cls[0].numpy(), reg[0].numpy()
 
 
-def _load_state_dict(path: Path) -> dict[str, torch.Tensor]:
-    """The checkpoint's backbone and head tensors (the unused ``neck`` dropped).
+def read_checkpoint(path: str | Path) -> dict[str, torch.Tensor]:
+    """Every tensor of a NanoTrack checkpoint's ``state_dict`` (the unused ``neck`` included).
 
     Loaded with ``weights_only``; the published file's optimizer state holds numpy scalars, so numpy's
     scalar constructor and dtypes are allowed under the name the pickle uses (numpy 1.x's).
@@ -240,7 +256,13 @@ def _load_state_dict(path: Path) -> dict[str, torch.Tensor]:
     allowed = [(scalar, "numpy.core.multiarray.scalar"), np.dtype, np.dtypes.Float64DType]
     with torch.serialization.safe_globals(allowed):
         blob = torch.load(str(path), map_location="cpu", weights_only=True)
-    state = blob.get("state_dict", blob)
+    return dict(blob.get("state_dict", blob))
+
+
+def network_state(checkpoint: str | Path | Mapping[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The backbone and head tensors of a checkpoint (a path, or the tensors :func:`read_checkpoint`
+    gives): what :class:`NanoTrackV2` loads, the ``neck`` dropped."""
+    state = checkpoint if isinstance(checkpoint, Mapping) else read_checkpoint(checkpoint)
     return {k: v for k, v in state.items() if not k.startswith("neck.")}
 
 

@@ -4,8 +4,8 @@ Every field is declared once with :func:`htnn.training.cli.option`, which keeps 
 text together; the ``htnn train`` flags are built from these declarations. Fields shared by the trainers
 live in the base classes: :class:`RunConfig` (data, output, seed, device, ...) and :class:`PairRunConfig`
 (epochs of exemplar-search pairs, SGD with momentum, a learning rate decaying exponentially per epoch:
-SiamFC and FlyNet). This module imports neither torch nor the trainers, so that building the command line
-costs nothing.
+SiamFC, FlyNet and NanoTrack, the last after a warm-up). This module imports neither torch nor the
+trainers, so that building the command line costs nothing.
 """
 
 from __future__ import annotations
@@ -20,7 +20,15 @@ from htnn.training.cli import option
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["RunConfig", "PairRunConfig", "SiamFCTrainConfig", "FlyNetTrainConfig", "HSTNNTrainConfig"]
+__all__ = [
+    "RunConfig",
+    "PairRunConfig",
+    "LogisticPairRunConfig",
+    "SiamFCTrainConfig",
+    "FlyNetTrainConfig",
+    "NanoTrackTrainConfig",
+    "HSTNNTrainConfig",
+]
 
 R = TypeVar("R", bound="RunConfig")
 
@@ -87,8 +95,6 @@ class PairRunConfig(RunConfig):
     )
     max_stretch: float = option(0.05, "random scale jitter: crops are stretched by 1 + U(-s, s)")
     context: float = option(0.5, "SiamFC context amount p = context (w + h) around the target")
-    r_pos: float = option(16.0, "label radius in search-crop pixels: positive within this L1 distance")
-    r_neg: float = option(0.0, "label radius in search-crop pixels: ignored (0.5) up to this distance")
     max_iterations: int | None = option(
         None, "stop after this many optimizer steps in total (unset: run every epoch)"
     )
@@ -119,7 +125,16 @@ class PairRunConfig(RunConfig):
 
 
 @dataclass
-class SiamFCTrainConfig(PairRunConfig):
+class LogisticPairRunConfig(PairRunConfig):
+    """Pairs labelled with SiamFC's logistic response map: positive within ``r_pos`` of the target, ignored up
+    to ``r_neg`` (:func:`htnn.training.losses.logistic_labels`): SiamFC and FlyNet."""
+
+    r_pos: float = option(16.0, "label radius in search-crop pixels: positive within this L1 distance")
+    r_neg: float = option(0.0, "label radius in search-crop pixels: ignored (0.5) up to this distance")
+
+
+@dataclass
+class SiamFCTrainConfig(LogisticPairRunConfig):
     """A SiamFC training run (paper appendix, siamfc-pytorch's recipe): 50 epochs of batch 64, class-balanced
     logistic loss on the 15 x 15 responses of 127 / 239 crops (:mod:`htnn.training.transforms`)."""
 
@@ -150,7 +165,7 @@ class SiamFCTrainConfig(PairRunConfig):
 
 
 @dataclass
-class FlyNetTrainConfig(PairRunConfig):
+class FlyNetTrainConfig(LogisticPairRunConfig):
     """A FlyNet training run (paper appendix, "Training details for feature branches"): 10 epochs of batch
     64; the search crop is translated by up to ``max_translation`` pixels and the label follows it."""
 
@@ -165,6 +180,91 @@ class FlyNetTrainConfig(PairRunConfig):
         super().__post_init__()
         if self.max_translation < 0:
             raise ValueError(f"max_translation must be non-negative, got {self.max_translation}")
+
+
+@dataclass
+class NanoTrackTrainConfig(PairRunConfig):
+    """A NanoTrack v2 fine-tuning run from its checkpoint, with the published recipe's settings
+    (``configv2.yaml`` and the published training code): batch 32, SGD (momentum 0.9, weight decay 1e-4,
+    gradient norm clipped at 10), 5 warm-up epochs rising from 0.001 towards 0.005, then a log-linear decay
+    from 0.005 to 0.0005 at the last epoch; 20 % negative pairs; search crops shifted by up to 64 pixels and
+    scaled by up to 18 % per axis. The backbone stays frozen unless ``train_layers`` > 0 (the published
+    recipe trains the whole backbone, at a tenth of the head's rate, from epoch 10)."""
+
+    out: str = option("runs/nanotrack", OUT_HELP, required=True, metavar="DIR")
+    batch_size: int = option(32, "pairs per optimizer step")
+    lr_start: float = option(5e-3, "the head's learning rate after the warm-up (the published BASE_LR)")
+    lr_end: float = option(
+        5e-4, "the head's learning rate in the last epoch (log-linear decay from lr-start)"
+    )
+    weight_decay: float = option(1e-4, "SGD weight decay")
+    max_stretch: float = option(
+        0.18, "search scale jitter: each side of the search region is scaled by 1 + U(-s, s)"
+    )
+    init_checkpoint: str | None = option(
+        None, "start from this NanoTrack v2 checkpoint (nanotrackv2.pth layout) instead of the bundled one",
+        flag="--init", metavar="FILE",
+    )  # fmt: skip
+    warmup_epochs: int = option(
+        5, "warm-up epochs: the rate rises geometrically from warmup-lr towards lr-start"
+    )
+    warmup_lr: float = option(1e-3, "the head's learning rate in the first warm-up epoch")
+    max_shift: float = option(
+        64.0, "search shift jitter: the target moves by U(-s, s) search-crop pixels per axis"
+    )
+    exemplar_shift: float = option(4.0, "exemplar shift jitter in exemplar-crop pixels per axis")
+    exemplar_stretch: float = option(0.05, "exemplar scale jitter: each side is scaled by 1 + U(-s, s)")
+    negative_pairs: float = option(
+        0.2, "fraction of pairs whose search frame shows another sequence's target (background around it)"
+    )
+    max_positives: int = option(16, "positive cells kept per pair at most (drawn at random)")
+    max_negatives: int = option(48, "negative cells kept per positive pair at most (drawn at random)")
+    negative_pair_cells: int = option(16, "negative cells kept per negative pair at most (near its centre)")
+    cls_weight: float = option(1.0, "weight of the classification loss (CLS_WEIGHT)")
+    loc_weight: float = option(1.0, "weight of the IoU regression loss (LOC_WEIGHT)")
+    clip: float = option(10.0, "gradient-norm clipping threshold (0: none)")
+    train_layers: int = option(0, "last backbone blocks to train, 0 to 9 (0: the backbone stays frozen)")
+    train_layers_epoch: int = option(
+        10, "0-based epoch from which the train-layers blocks train (TRAIN_EPOCH)"
+    )
+    backbone_lr_factor: float = option(0.1, "learning rate of the trained backbone blocks over the head's")
+    bgr_input: bool = option(
+        False, "feed the network BGR crops, as the published training does; off: RGB, what the default "
+        "engine feeds (as cv2.TrackerNano)",
+    )  # fmt: skip
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if not self.warmup_lr > 0 or self.warmup_epochs < 0:
+            raise ValueError(
+                f"warmup_lr must be > 0 and warmup_epochs >= 0, got {self.warmup_lr}, {self.warmup_epochs}"
+            )
+        if not 0.0 <= self.negative_pairs <= 1.0:
+            raise ValueError(f"negative_pairs must lie in [0, 1], got {self.negative_pairs}")
+        if not 0 <= self.train_layers <= 9:
+            raise ValueError(
+                f"train_layers must lie in 0..9 (the backbone's blocks), got {self.train_layers}"
+            )
+        counts = (self.max_positives, self.max_negatives, self.negative_pair_cells, self.train_layers_epoch)
+        if min(counts) < 0 or min(self.max_shift, self.exemplar_shift, self.exemplar_stretch, self.clip) < 0:
+            raise ValueError("cell counts, train_layers_epoch, shifts, stretches and clip must be >= 0")
+        if not (self.max_stretch < 1 and self.exemplar_stretch < 1):
+            raise ValueError("scale jitters must be below 1 (a side cannot shrink to nothing)")
+
+    def lr_at_epoch(self, epoch: int) -> float:
+        """The head's learning rate of 0-based ``epoch``: the published warm-up then log-linear decay.
+
+        Warm-up epoch e < W: ``warmup_lr * (lr_start / warmup_lr) ** (e / W)``; after it, epoch W + k of
+        the remaining n: ``lr_start * (lr_end / lr_start) ** (k / (n - 1))``, so the last epoch runs at
+        ``lr_end``.
+        """
+        warmup = self.warmup_epochs
+        if epoch < warmup:
+            return self.warmup_lr * (self.lr_start / self.warmup_lr) ** (epoch / warmup)
+        remaining = self.epochs - warmup
+        if remaining <= 1:
+            return self.lr_start
+        return self.lr_start * (self.lr_end / self.lr_start) ** ((epoch - warmup) / (remaining - 1))
 
 
 @dataclass

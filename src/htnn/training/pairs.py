@@ -2,9 +2,10 @@
 
 Each item picks one sequence and two of its frames at most ``max_frame_gap`` frames apart whose boxes are
 valid, reads both frames and passes them with their boxes to a transform (see
-:mod:`htnn.training.transforms`). All randomness of an item (frame choice and augmentation) comes from a
-``numpy.random.Generator`` seeded with ``(seed, epoch, index)``, so an item is the same whatever the
-worker, process or resume point that loads it.
+:mod:`htnn.training.transforms`); optionally a fraction of the items are negative pairs, whose search
+frame comes from another sequence (NanoTrack's recipe). All randomness of an item (frame choice and
+augmentation) comes from a ``numpy.random.Generator`` seeded with ``(seed, epoch, index)``, so an item is
+the same whatever the worker, process or resume point that loads it.
 """
 
 from __future__ import annotations
@@ -102,6 +103,10 @@ class PairDataset(Dataset):
         noise_filter: also apply siamfc-pytorch's :func:`noise_filter_mask` (reads each sequence's first
             frame once, lazily, for the image size); sequences it leaves with < 2 frames are replaced by
             another one drawn from the item's generator.
+        negative_fraction: chance that an item is a negative pair (NanoTrack's recipe): its search frame is
+            a random frame of another sequence (of the same one where there is no other). Above 0 the
+            transform is called with the keyword ``negative`` (True for those items); at 0 it is called
+            as before and the items draw exactly what they drew before.
 
     Sequences with fewer than two valid frames (finite, positive-size, not absent) are skipped. Indices
     ``>= len(self)`` are read as ``epoch * len(self) + index`` (see :meth:`global_index`), which lets a
@@ -117,10 +122,14 @@ class PairDataset(Dataset):
         pairs_per_epoch: int | None = None,
         seed: int = 0,
         noise_filter: bool = False,
+        negative_fraction: float = 0.0,
     ) -> None:
         super().__init__()
         if max_frame_gap < 1:
             raise ValueError(f"max_frame_gap must be >= 1, got {max_frame_gap}")
+        if not 0.0 <= negative_fraction <= 1.0:
+            raise ValueError(f"negative_fraction must lie in [0, 1], got {negative_fraction}")
+        self.negative_fraction = float(negative_fraction)
         self.sequences = sequences
         self.transform = transform
         self.max_frame_gap = int(max_frame_gap)
@@ -189,21 +198,43 @@ class PairDataset(Dataset):
         iz, ix = sample_pair(rng, frames, self.max_frame_gap)
         return self._seq_index[k], iz, ix, rng
 
+    def other_frame(self, rng: np.random.Generator, sequence: int) -> tuple[int, int]:
+        """(sequence index, frame) of a random usable frame of a sequence other than ``sequence`` (any
+        sequence where it is the only one)."""
+        others = [k for k, i in enumerate(self._seq_index) if i != sequence] or list(
+            range(self.num_sequences)
+        )
+        for _ in range(100):
+            k = others[int(rng.integers(len(others)))]
+            frames = self._frames_of(k)
+            if len(frames):
+                return self._seq_index[k], int(frames[rng.integers(len(frames))])
+        raise RuntimeError("noise filter leaves no frame in 100 randomly drawn sequences")
+
     def __getitem__(self, index: int) -> Any:
         s, iz, ix, rng = self.pair_indices(int(index))
-        seq = self.sequences[s]
-        z, x = seq.frame(iz), seq.frame(ix)
-        box_z, box_x = np.asarray(seq.boxes[iz], np.float64), np.asarray(seq.boxes[ix], np.float64)
+        negative = self.negative_fraction > 0 and bool(rng.random() < self.negative_fraction)
+        sx = s
+        if negative:
+            sx, ix = self.other_frame(rng, s)
+        seq, seq_x = self.sequences[s], self.sequences[sx]
+        z, x = seq.frame(iz), seq_x.frame(ix)
+        box_z, box_x = np.asarray(seq.boxes[iz], np.float64), np.asarray(seq_x.boxes[ix], np.float64)
         if self.transform is None:
             return z, x, box_z, box_x
+        if self.negative_fraction > 0:
+            return self.transform(rng, z, x, box_z, box_x, negative=negative)
         return self.transform(rng, z, x, box_z, box_x)
 
 
 def pair_dataset(
-    cfg: PairRunConfig, transform: PairTransform, sequences: SequenceABC[Sequence] | None = None
+    cfg: PairRunConfig,
+    transform: PairTransform,
+    sequences: SequenceABC[Sequence] | None = None,
+    negative_fraction: float = 0.0,
 ) -> PairDataset:
     """The pairs of a run: ``cfg``'s sampling settings over ``sequences`` (loaded from ``cfg.data`` unless
-    given), each pair through ``transform``."""
+    given), each pair through ``transform``; ``negative_fraction`` of them negative pairs."""
     return PairDataset(
         training_sequences(cfg, sequences),
         transform=transform,
@@ -212,4 +243,5 @@ def pair_dataset(
         pairs_per_epoch=cfg.pairs_per_epoch,
         seed=cfg.seed,
         noise_filter=cfg.noise_filter,
+        negative_fraction=negative_fraction,
     )

@@ -19,6 +19,10 @@ Outputs are float32 tensors ``3 x 127 x 127`` and ``3 x search_size x search_siz
 normalisation (what the SiamFC weights expect). siamfc-pytorch trains with 239-pixel search crops, which
 give ``(239 - 127) / 8 + 1 = 15 x 15`` responses (tracking uses 255 -> 17 x 17); set ``search_size=255``
 for 17 x 17 training responses (the context crop is then 271 pixels).
+
+NanoTrack's augmentation (:func:`jittered_crop`, after pysot's ``Augmentation``) is one crop instead: the
+context region around the target, shifted by a random number of output pixels and scaled by a random
+factor per axis, with the target's box carried into the crop's coordinates for the box regression.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ __all__ = [
     "random_stretch",
     "center_crop",
     "random_crop",
+    "jittered_crop",
+    "image_tensor",
     "response_size",
 ]
 
@@ -97,7 +103,41 @@ def random_crop(rng: np.random.Generator, image: np.ndarray, size: int) -> np.nd
     return image[i : i + size, j : j + size]
 
 
-def _to_tensor(image: np.ndarray) -> torch.Tensor:
+def jittered_crop(
+    rng: np.random.Generator,
+    image: np.ndarray,
+    box: SequenceABC[float],
+    side: float,
+    out_size: int,
+    max_shift: float,
+    max_stretch: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A square crop around the target with a random shift and a random scale per axis (NanoTrack's
+    augmentation, after pysot's ``Augmentation``); returns the crop and the box inside it.
+
+    The region, ``side`` image pixels a side before the jitter, has each side scaled by
+    ``1 + U(-max_stretch, max_stretch)`` (height and width drawn apart, then the shifts) and its centre
+    moved by ``U(-max_shift, max_shift)`` output pixels per axis from the target's centre; it is resized
+    to ``out_size`` (bilinear, frame-mean border). ``box`` is 1-based ``x, y, w, h``; the returned box is
+    its corners ``(x1, y1, x2, y2)`` in the crop's pixel coordinates, where the region's centre is
+    ``(out_size - 1) / 2`` (the convention of NanoTrack's grid points and regression). Returns float32
+    ``out_size x out_size x C`` and a float64 array of 4.
+    """
+    stretch_y, stretch_x = 1.0 + rng.uniform(-max_stretch, max_stretch, 2)
+    shift_y, shift_x = rng.uniform(-max_shift, max_shift, 2)
+    scale = np.array([side * stretch_y, side * stretch_x]) / out_size  # image pixels per crop pixel (y, x)
+    centre = box_center_yx(box) + np.array([shift_y, shift_x]) * scale
+    crop = crop_and_resize(image, centre, (side * stretch_y, side * stretch_x), out_size)
+    x, y, w, h = (float(v) for v in box[:4])
+    # A side at continuous image coordinate X lies at crop pixel (out - 1) / 2 + (X - 0.5 - centre) / scale.
+    half = (out_size - 1) / 2.0
+    x1, x2 = half + (np.array([x - 1.0, x - 1.0 + w]) - 0.5 - centre[1]) / scale[1]
+    y1, y2 = half + (np.array([y - 1.0, y - 1.0 + h]) - 0.5 - centre[0]) / scale[0]
+    return crop, np.array([x1, y1, x2, y2], dtype=np.float64)
+
+
+def image_tensor(image: np.ndarray) -> torch.Tensor:
+    """An H x W x C image as a float32 C x H x W tensor (values unchanged)."""
     return torch.from_numpy(np.ascontiguousarray(image, dtype=np.float32)).permute(2, 0, 1).contiguous()
 
 
@@ -169,4 +209,4 @@ class SiamFCTrainTransform:
         rng = rng if rng is not None else np.random.default_rng()
         z = center_crop(self._augment(rng, image_z, box_z), self.exemplar_size)
         x = self._augment(rng, image_x, box_x)
-        return _to_tensor(z), _to_tensor(x)
+        return image_tensor(z), image_tensor(x)
