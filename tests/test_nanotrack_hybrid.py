@@ -85,13 +85,14 @@ def test_every_nanotrack_variant_follows_a_moving_square(name: str) -> None:
     assert np.abs(centres - truth).max() < 6.0, name
 
 
-def test_lambda_one_decodes_nanotracks_own_map_on_the_grid() -> None:
-    """Estimation-fusion with lambda = 1 decodes S_A (NanoTrack's decision map upsampled) alone: the boxes
-    do not depend on what drives the CANN."""
-    images, boxes = _moving_square()
+def test_lambda_one_decodes_nanotracks_own_choice_box_for_box() -> None:
+    """Estimation-fusion with lambda = 1 decodes S_A alone, NanoTrack's decision map upsampled bilinearly:
+    its argmax is NanoTrack's own cell, so the boxes are ``nanotrack``'s, whatever drives the CANN."""
+    images, boxes = _moving_square(step=(2, 5))
+    reference, _ = build_tracker("nanotrack").track(images, boxes[0])
     a, _ = build_tracker("htnn_nano_est_only", lam=1.0).track(images, boxes[0])
     b, _ = build_tracker("htnn_nano", lam=1.0, nu_A=0.5).track(images, boxes[0])
-    assert np.array_equal(a, b)
+    assert np.array_equal(a, reference) and np.array_equal(b, reference)
 
 
 def test_nanotrack_parameters_are_routed_and_checked() -> None:

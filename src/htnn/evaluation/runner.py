@@ -98,12 +98,13 @@ def _resolve_registry_weights(trackers: list[TrackerSpec]) -> list[TrackerSpec]:
     nanotrack = {*NANOTRACK_VARIANTS, *ANN_TRACKERS}
     out = []
     for spec in trackers:
-        if spec.factory is None and spec.weights is None and spec.name in nanotrack:
+        registry_name = spec.base or spec.name
+        if spec.factory is None and spec.weights is None and registry_name in nanotrack:
             from htnn.nanotrack.weights import BUNDLED_DIR
 
             out.append(dataclasses.replace(spec, weights=str(BUNDLED_DIR)))
             continue
-        if spec.factory is None and spec.weights is None and spec.name != "flynet":
+        if spec.factory is None and spec.weights is None and registry_name != "flynet":
             try:
                 from htnn.weights import resolve_weights
 

@@ -2,7 +2,7 @@
 
 The grid. NanoTrack scores an S x S map (S = 16, stride 16) whose centre cell ``c`` = S // 2 sits at the
 search crop's centre; the map is not symmetric about it (cells -8 .. +7). The CANN's grid is the map
-upsampled bicubically by the odd factor ``u`` = ``response_up`` (OpenCV's pixel-centre convention, so
+upsampled bilinearly (below) by the odd factor ``u`` = ``response_up`` (OpenCV's pixel-centre convention, so
 native cell c lands on grid cell c u + (u - 1) / 2) and cut symmetric about that cell: N = 2 m + 1 cells
 with m = min(c u + (u - 1) / 2, S u - 1 - c u - (u - 1) / 2), 75 for u = 5, centre (N - 1) / 2 = 37. Grid
 cell k is native cell c + (k - (N - 1) / 2) / u, and one grid cell is stride / u search-crop pixels, so
@@ -16,7 +16,14 @@ appearance score of a cell, for the comparison with the ANN's own track, is Nano
 probability there.
 
 The box. Moving to a grid cell is NanoTrack's move to the box regressed there (the regression sampled
-bilinearly at the fractional native cell), with its size update at rate lr x penalty x score.
+bilinearly between native cells), with its size update at rate lr x penalty x score.
+
+Upsampling is bilinear, not bicubic as for SiamFC's smooth response: NanoTrack's score is a saturated
+softmax, flat near 1 over the target, and a bicubic interpolant of such a plateau overshoots at its
+edges, so its argmax sat off NanoTrack's chosen cell on most frames (850 of 980 frames of 20 generated
+sequences; decoding there measured 1.2 Pr / 2.0 SR points below NanoTrack on the generated validation
+split). A bilinear interpolant peaks at a native cell, so with estimation-fusion's weight at 1 the hybrid
+decodes NanoTrack's own choice, box for box.
 """
 
 from __future__ import annotations
@@ -58,7 +65,7 @@ class NanoGridFrame:
 
 def _upsample(m: np.ndarray, up: int, cut: slice) -> np.ndarray:
     n = m.shape[0] * up
-    big = cv2.resize(np.asarray(m, np.float64), (n, n), interpolation=cv2.INTER_CUBIC)
+    big = cv2.resize(np.asarray(m, np.float64), (n, n), interpolation=cv2.INTER_LINEAR)
     return np.ascontiguousarray(big[cut, cut])
 
 
@@ -138,4 +145,5 @@ class NanoGridBranch:
         return (np.asarray(loc, np.float64) - (self.n - 1) / 2) * self.cell_size(frame)
 
     def apply(self, loc: np.ndarray | tuple[float, float], frame: NanoGridFrame) -> np.ndarray:
+        """Move to the box regressed at grid cell ``loc`` (between native cells: bilinear)."""
         return self.nano.apply(self.native_cell(loc), frame.native)

@@ -59,7 +59,7 @@ class NanoTrackParams:
         integer_boxes: reported boxes are OpenCV's integer Rect (x, y, w, h truncated toward zero); the
             state keeps its fractional values either way.
         response_up: the hybrid trackers only (``htnn_nano`` ...): the CANN's grid is the map upsampled
-            bicubically by this odd factor and cut symmetric about the search centre
+            bilinearly by this odd factor and cut symmetric about the search centre
             (:class:`htnn.nanotrack.grid.NanoGridBranch`): 5, the paper's factor, gives 75 x 75 cells.
         logit_scale: the hybrid trackers only: the raw response R that drives the CANN is this times the
             target-minus-background logit (negative on background, as SiamFC's R with its output bias).
