@@ -64,6 +64,9 @@ class AnnBranch(Protocol):
     def box(self) -> np.ndarray:
         """The current estimate as a 1-based ``[x, y, w, h]`` box."""
 
+    def box_of(self, center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
+        """The box this branch reports for a 0-based (row, col) centre and an (h, w) size."""
+
 
 def argmax2d(S: np.ndarray) -> tuple[int, int]:
     """(row, col) of the first maximum of a 2-D map."""

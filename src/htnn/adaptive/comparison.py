@@ -46,7 +46,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from htnn.adaptive.params import AdaptiveParams
-from htnn.boxes import box_from_centre
 from htnn.branch import AnnBranch, BranchFrame, argmax2d
 
 __all__ = [
@@ -218,4 +217,4 @@ class TrackComparison:
             if self.rejected:
                 return box, False
             return self.shadow.box.copy(), True
-        return box_from_centre(branch.center, self.shadow.target_sz), False
+        return branch.box_of(branch.center, self.shadow.target_sz), False

@@ -111,6 +111,9 @@ class NanoGridBranch:
     def box(self) -> np.ndarray:
         return self.nano.box
 
+    def box_of(self, center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
+        return self.nano.box_of(center, target_sz)
+
     # --- one frame --------------------------------------------------------------------------------
     def respond(self, image: np.ndarray) -> NanoGridFrame:
         nano = self.nano

@@ -202,8 +202,14 @@ class NanoTrackBranch:
     @property
     def box(self) -> np.ndarray:
         """The current box [x, y, w, h], 1-based; OpenCV's truncated integers when ``integer_boxes``."""
-        w, h = self._size
-        x0, y0 = self._pos[0] - w / _F32(2), self._pos[1] - h / _F32(2)
+        return self.box_of(self.center, self.target_sz)
+
+    def box_of(self, center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
+        """The box NanoTrack reports for a 0-based (row, col) centre and an (h, w) size (float32 state, as
+        OpenCV's; truncated to integers when ``integer_boxes``)."""
+        pos = np.array([center[1] + 0.5, center[0] + 0.5], dtype=_F32)
+        w, h = _F32(target_sz[1]), _F32(target_sz[0])
+        x0, y0 = pos[0] - w / _F32(2), pos[1] - h / _F32(2)
         if self.params.integer_boxes:
             x0, y0, w, h = (math.trunc(float(v)) for v in (x0, y0, w, h))
         return np.array([float(x0) + 1.0, float(y0) + 1.0, float(w), float(h)], dtype=np.float64)

@@ -159,6 +159,10 @@ class SiamFCBranch:
         """The current estimate as [x, y, w, h] (1-based)."""
         return box_from_centre(self.center, self.target_sz)
 
+    def box_of(self, center: np.ndarray, target_sz: np.ndarray) -> np.ndarray:
+        """[x, y, w, h] (1-based) of a 0-based (row, col) centre and an (h, w) size."""
+        return box_from_centre(center, target_sz)
+
     # --- one frame --------------------------------------------------------------------------------
     def respond(self, image: np.ndarray) -> AnnFrame:
         """Responses for the three scales around the current centre; selects the scale (Eq. scale_select)."""
