@@ -78,7 +78,7 @@ def test_truncated_convolution_is_exact_only_at_full_size() -> None:
 
 
 def test_paper_bump_constants() -> None:
-    # Values stated in SPEC section 2 for the paper's parameters.
+    # The closed-form bump amplitude and critical inhibition for the paper's parameters.
     p = CANNParams()
     assert critical_inhibition(p) == pytest.approx(45.97, abs=0.01)
     assert bump_amplitude(p) == pytest.approx(12.4907, abs=1e-4)
@@ -209,7 +209,7 @@ def test_bad_parameters_are_named() -> None:
 
 
 def test_canns_oracle_matches_when_available() -> None:
-    """Optional oracle: PyPI ``canns`` (Python >= 3.12 only) runs the same equation (SPEC section 2).
+    """Optional oracle: PyPI ``canns`` (Python >= 3.12 only) runs the same equation.
 
     This machine runs Python 3.11, where ``canns`` cannot be installed, so the comparison is skipped here;
     the mapping is J0 = A / (sqrt(2 pi) a) on a grid built without the end point.

@@ -1,4 +1,4 @@
-"""Metrics of SPEC section 9: hand-computed cases, properties, and the got10k toolkit cross-check."""
+"""Metrics (Pr, SR, AUC, VNE, VSE): hand-computed cases, properties, and the got10k toolkit cross-check."""
 
 from __future__ import annotations
 

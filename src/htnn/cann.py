@@ -5,7 +5,7 @@ Paper, Preliminaries: the discrete toroidal implementation (Eq. CANN-discrete-up
     tau_c (U(t+dt) - U(t)) / dt = -U + I_ext + J (*) r,     r = U o U / (1 + k ||U||_F^2),
     J(p, p') = A / (2 pi a^2) exp(-dis(p, p')^2 / (2 a^2)),
 
-with the conventions of SPEC sections 1-3: grid coordinates x_i = i 2 pi / N (radians, no end point),
+with the conventions of docs/architecture.md: grid coordinates x_i = i 2 pi / N (radians, no end point),
 toroidal distance per axis, the recurrent term is the plain discrete circular convolution (a sum over
 cells), and one video frame is L Euler steps with the drive held fixed. The recurrent term is computed
 exactly by FFT (paper Eq. fft_cann) with the kernel's spectrum precomputed once; a dense circular
@@ -101,13 +101,13 @@ class CANNParams:
 
 
 def critical_inhibition(params: CANNParams) -> float:
-    """k_c = rho A^2 / (32 pi a^2) with rho = N^2 / (2 pi)^2: bumps exist for k < k_c (SPEC section 2)."""
+    """k_c = rho A^2 / (32 pi a^2) with rho = N^2 / (2 pi)^2: bumps exist for k < k_c."""
     rho = params.n**2 / (2.0 * math.pi) ** 2
     return rho * params.A**2 / (32.0 * math.pi * params.a**2)
 
 
 def bump_amplitude(params: CANNParams) -> float:
-    """U0 = (1 + sqrt(1 - k / k_c)) A / (8 pi a^2 k), the stationary bump's peak (SPEC section 2)."""
+    """U0 = (1 + sqrt(1 - k / k_c)) A / (8 pi a^2 k), the stationary bump's peak."""
     k_c = critical_inhibition(params)
     if params.k >= k_c:
         raise ValueError(f"k = {params.k} >= k_c = {k_c:.4g}: no stationary bump exists")
@@ -249,7 +249,7 @@ def decode_centroid(
 
 
 def recentre_on_peak(U: torch.Tensor, centre: int | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-    """Shift each state so its peak sits at the grid centre (SPEC section 3, mode ``"peak"``).
+    """Shift each state so its peak sits at the grid centre (mode ``"peak"``).
 
     Returns the shifted state and the per-batch (di, dj) shift applied (B x 2).
     """
@@ -339,14 +339,21 @@ class CANN:
         return U.to(device=self.device, dtype=self.dtype).expand(batch, p.n, p.n).clone()
 
     def carry(self, U: Array, estimate_shift: torch.Tensor | np.ndarray | None = None) -> Array:
-        """Carry the state to the next frame's grid (SPEC section 3).
+        """Carry the state to the next frame's grid (the search region is recentred on each estimate).
 
         ``estimate_shift`` is the decoded estimate's offset from the grid centre (B x 2 cells), needed by
         the ``"estimate"`` mode: the grid moves by that offset so the content moves by its negative.
         """
+        mode = self.params.recentre
+        if isinstance(U, np.ndarray) and mode == "peak":  # the tracker's path: a pure permutation
+            out = np.empty_like(U)
+            c = self.params.centre
+            for b in range(U.shape[0]):
+                i, j = divmod(int(np.argmax(U[b])), U.shape[-1])  # the first maximum, as torch's argmax
+                out[b] = np.roll(U[b], (c - i, c - j), axis=(-2, -1))
+            return out
         if isinstance(U, np.ndarray):
             return self.carry(torch.from_numpy(U), estimate_shift).numpy()
-        mode = self.params.recentre
         if mode == "peak":
             return recentre_on_peak(U, self.params.centre)[0]
         if mode == "estimate":

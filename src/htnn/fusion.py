@@ -1,8 +1,9 @@
-"""HTNN's two fusion stages and the motion cue (paper: Architecture of HTNN; SPEC sections 5-7).
+"""HTNN's two fusion stages and the motion cue (paper: Architecture of HTNN; docs/architecture.md,
+Conventions).
 
-- Motion cue M: smoothed absolute frame difference over the response footprint (SPEC section 5).
+- Motion cue M: smoothed absolute frame difference over the response footprint.
 - Representation-fusion (paper Eq. representation_fusion): I_ext = ReLU(nu_A R + nu_M M + nu_AM (R o M)),
-  with R the chosen scale's raw response (SPEC section 6).
+  with R the chosen scale's raw response (its sign, from the network's output bias, gates background motion).
 - Estimation-fusion (paper Eq. estimation_fusion): S_H = lambda S_A + (1 - lambda) S_C, decoded by argmax.
 """
 
@@ -38,8 +39,8 @@ class FusionParams:
         nu_AM: nu_AM, weight of the product R o M in the drive.
         lam: lambda, the estimation-fusion weight of S_A (1 - lambda goes to S_C).
         motion_sigma: standard deviation (cells of the 85-cell grid) of the Gaussian smoothing of M; 5.5
-            matches the prior code's 19 x 19 box mean (SPEC section 5).
-        motion_filter: ``"gaussian"`` (paper) or ``"box"`` (prior code's box mean).
+            has the spread of a 19 x 19 box mean.
+        motion_filter: ``"gaussian"`` (paper) or ``"box"`` (a 19 x 19 box mean, as the first author's earlier public code had).
         motion_box: side of the box filter in cells of the 85-cell grid when ``motion_filter="box"``.
     """
 
@@ -70,7 +71,7 @@ def hann_window(n: int) -> np.ndarray:
 
 
 def normalise_ann_response(R: np.ndarray, window: np.ndarray, influence: float = 0.176) -> np.ndarray:
-    """S_A of SPEC section 7: shift to min 0, unit sum, blend with the window, peak 1."""
+    """S_A: R shifted to min 0, unit sum, blended with the unit-sum Hann window, divided by its peak."""
     S = R.astype(np.float64) - R.min()
     S /= S.sum() + 1e-16
     S = (1.0 - influence) * S + influence * window
@@ -78,7 +79,7 @@ def normalise_ann_response(R: np.ndarray, window: np.ndarray, influence: float =
 
 
 def normalise_cann_state(U: np.ndarray) -> np.ndarray:
-    """S_C = U / max(U) (SPEC section 7); a state with no positive value maps to zeros."""
+    """S_C = U / max(U); a state with no positive value maps to zeros."""
     m = float(U.max())
     return U / m if m > 0 else np.zeros_like(U)
 
@@ -133,7 +134,7 @@ def smooth_motion(diff: np.ndarray, params: FusionParams, n: int | None = None) 
 
 
 def representation_fusion(R: np.ndarray, M: np.ndarray, params: FusionParams) -> np.ndarray:
-    """I_ext = ReLU(nu_A R + nu_M M + nu_AM (R o M)) (paper Eq. representation_fusion, SPEC section 6)."""
+    """I_ext = ReLU(nu_A R + nu_M M + nu_AM (R o M)) (paper Eq. representation_fusion)."""
     drive = params.nu_A * R + params.nu_M * M + params.nu_AM * (R * M)
     return np.maximum(drive, 0.0)
 

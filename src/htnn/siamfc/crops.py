@@ -11,7 +11,7 @@ __all__ = ["crop_and_resize", "context_size"]
 
 
 def context_size(target_hw: Sequence[float], context: float = 0.5) -> float:
-    """Exemplar side with context: sqrt((w + p)(h + p)), p = context * (w + h) (SPEC section 4)."""
+    """Exemplar side with context: sqrt((w + p)(h + p)), p = context * (w + h) (siamfc-pytorch's context)."""
     h, w = float(target_hw[0]), float(target_hw[1])
     p = context * (w + h)
     return float(np.sqrt((w + p) * (h + p)))

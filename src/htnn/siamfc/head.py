@@ -31,7 +31,7 @@ class SiamFCHead(nn.Module):
     Args:
         out_scale: the 1e-3 output factor of SiamFC (paper appendix).
         out_bias: a learned output bias; 0 for siamfc-pytorch checkpoints, -2.14836 for the original
-            MatConvNet network (SPEC section 6: it sets the sign of the raw response that drives the CANN).
+            MatConvNet network (it sets the sign of the raw response that drives the CANN).
     """
 
     def __init__(self, out_scale: float = 1e-3, out_bias: float = 0.0) -> None:

@@ -1,4 +1,4 @@
-"""Monte-Carlo checks of the paper's theory with our CANN (``htnn theory``, issue 9).
+"""Monte-Carlo checks of the paper's theory with our CANN (``htnn theory``).
 
 One module per result: ``ann`` (Prop. ``prop:ann_unbiased_2d_main``), ``cann_bv``
 (Prop. ``prop:cann_bv_2d_main``, kappa-bar, chi_AC), ``fusion`` (Thm. ``thm:optimal_lambda_main``),

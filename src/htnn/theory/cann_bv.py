@@ -3,7 +3,7 @@ covariance Sigma_C (Eq. ``eq:sigma_C_2d_main``), the variance ratio kappa-bar (E
 with its sufficient bound on a (Eq. ``eq:variance_ratio_bound_main``), and the cross-covariance factor
 chi_AC (Eq. ``eq:sac_chi_appendix``).
 
-One-step setting: the bump starts at x0 = x1 - Delta (the stationary bump of SPEC 2), the drive is
+One-step setting: the bump starts at x0 = x1 - Delta (the stationary bump), the drive is
 I_ext = S_A = f* + delta_n centred at x1 (the paper's aligned formulation), the CANN runs one frame
 (T = L dt Euler steps, drive held), and the bump centre is decoded by ``bump_centre``.
 """

@@ -1,6 +1,6 @@
-"""Shared machinery for the Monte-Carlo checks of the paper's theory (issue 9).
+"""Shared machinery for the Monte-Carlo checks of the paper's theory.
 
-Units: every length is in radians of the CANN torus (x_i = i 2 pi / N, SPEC section 1), so the paper's
+Units: every length is in radians of the CANN torus (x_i = i 2 pi / N, no end point), so the paper's
 a, rho, xi, omega_s, Delta and r_s are directly comparable with ``CANNParams.a``. Time is in units of the
 CANN's own time axis (one Euler step lasts ``dt``; one frame lasts T = L dt).
 
@@ -161,7 +161,7 @@ def axis_offset(n: int, centre: torch.Tensor) -> torch.Tensor:
 def gaussian_map(n: int, centre: torch.Tensor, width: float, amp: float | torch.Tensor = 1.0) -> torch.Tensor:
     """amp exp(-dis(x, c)^2 / (2 width^2)) on the torus for per-batch centres c (B x 2 radians): B x n x n.
 
-    Separable in the two axes (toroidal distance per axis, SPEC section 1).
+    Separable in the two axes (toroidal distance per axis).
     """
     g0 = torch.exp(-(axis_offset(n, centre[:, 0]) ** 2) / (2.0 * width**2))
     g1 = torch.exp(-(axis_offset(n, centre[:, 1]) ** 2) / (2.0 * width**2))
@@ -286,7 +286,8 @@ class Setup:
 
 
 def paper_constants(setup: Setup, params: CANNParams) -> dict[str, float]:
-    """The paper's constants, straight from its equations, with U0 from the CANN parameters (SPEC 2).
+    """The paper's constants, straight from its equations, with U0 from the CANN parameters (the stationary
+    bump).
 
     beta, gamma_dyn: Sec. ``subsec:bias_variance_complementarity`` / App. ``app:proof_cann_bv_2d``;
     alpha = exp(-beta T), T = L dt; s_A: Eq. ``eq:sigma_A_2d_main``; s_C: Eq. ``eq:sigma_C_2d_main``;
@@ -341,9 +342,9 @@ def derived_constants(setup: Setup, params: CANNParams, U0: float | None = None)
     discrete factor alpha_euler = (1 - beta dt)^L in place of exp(-beta T), and (1 - alpha) / beta still
     multiplies the noise term (sum of (1 - beta dt)^k dt over the L steps).
 
-    ``U0`` (default: the undriven amplitude of SPEC 2) substitutes the bump amplitude the drive actually
-    sustains (``cann_bv.driven_amplitude``): beta scales as 1 / U0, the noise gain (1 - alpha) / (beta
-    <psi, -dU~>) only through alpha, chi_AC not at all. ``tests/test_theory.py`` checks beta against the
+    ``U0`` (default: the undriven stationary bump's amplitude) substitutes the bump amplitude the drive
+    actually sustains (``cann_bv.driven_amplitude``): beta scales as 1 / U0, the noise gain (1 - alpha) /
+    (beta <psi, -dU~>) only through alpha, chi_AC not at all. ``tests/test_theory.py`` checks beta against the
     numerically linearised update (left / right null vectors of the Jacobian).
     """
     M, rho, xi, s = setup.M, setup.rho, setup.xi, setup.s
