@@ -37,8 +37,8 @@ __all__ = [
 SWEPT = ("tau_c", "A", "k", "a", "nu_A", "nu_M", "nu_AM", "lambda")
 #: Their defaults (the paper's values, read from the parameter dataclasses); sweeps are centred on them.
 PAPER_DEFAULTS: dict[str, float] = {name: float(parameter_default(name)) for name in SWEPT}
-#: Default grids (nu_A covers both the paper's 0.008 and the first author's earlier public code's ~0.078;
-# log-centred).
+#: Default grids, log-centred (nu_A covers both the paper's 0.008 and the first author's earlier public
+#: code's ~0.078).
 FULL_GRIDS: dict[str, list[float]] = {
     "tau_c": [0.35, 0.5, 0.71, 1.0, 1.4],
     "A": [1.0, 1.5, 2.01, 2.5, 3.0],
