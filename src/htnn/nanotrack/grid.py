@@ -36,7 +36,6 @@ import numpy as np
 from htnn.nanotrack.network import NanoTrackNetwork
 from htnn.nanotrack.params import NanoTrackParams
 from htnn.nanotrack.tracker import NanoFrame, NanoTrackBranch
-from htnn.stages import NO_CLOCK
 
 __all__ = ["NanoGridFrame", "NanoGridBranch", "SCORE_LLR_NANOTRACK"]
 
@@ -77,7 +76,6 @@ class NanoGridBranch:
     def __init__(self, network: NanoTrackNetwork, params: NanoTrackParams | None = None) -> None:
         self.params = params or NanoTrackParams()
         self.nano = NanoTrackBranch(network, self.params)
-        self.clock = NO_CLOCK
         p = self.params
         self.n = p.grid
         self.up = p.response_up
@@ -115,14 +113,18 @@ class NanoGridBranch:
         return self.nano.box_of(center, target_sz)
 
     # --- one frame --------------------------------------------------------------------------------
+    @property
+    def clock(self) -> object:
+        """The stage clock (shared with the NanoTrack branch that does the work)."""
+        return self.nano.clock
+
+    @clock.setter
+    def clock(self, value: object) -> None:
+        self.nano.clock = value
+
     def respond(self, image: np.ndarray) -> NanoGridFrame:
-        nano = self.nano
-        with self.clock("crops"):
-            region = nano.search_region(image)
-        with self.clock("network"):
-            cls, reg = nano.network.respond(nano.template, nano.network.search(region.crop))
+        native = self.nano.respond(image)
         with self.clock("maps"):
-            native = nano.frame_from_outputs(cls, reg, region)
             return self._grid_maps(native)
 
     def _grid_maps(self, native: NanoFrame) -> NanoGridFrame:

@@ -159,6 +159,7 @@ class NanoTrackBranch:
         self.window = hann_window(p.score_size, p.sqrt_window)
         self.grid_x, self.grid_y = grid_points(p.score_size, p.stride, p.instance_size)
         self.template = None
+        self.clock = NO_CLOCK  # a htnn.stages.StageClock times the frame's stages
         self._pos = np.zeros(2, dtype=_F32)
         self._size = np.ones(2, dtype=_F32)
 
@@ -264,12 +265,16 @@ class NanoTrackBranch:
         )
 
     def respond(self, image: np.ndarray) -> NanoFrame:
-        """Maps of the search region around the current centre (nothing is moved yet)."""
+        """Maps of the search region around the current centre (nothing is moved yet); the stages are
+        timed on :attr:`clock` (crops, network, maps)."""
         if self.template is None:
             raise RuntimeError("NanoTrackBranch.respond called before init")
-        region = self.search_region(image)
-        cls, reg = self.network.respond(self.template, self.network.search(region.crop))
-        return self.frame_from_outputs(cls, reg, region)
+        with self.clock("crops"):
+            region = self.search_region(image)
+        with self.clock("network"):
+            cls, reg = self.network.respond(self.template, self.network.search(region.crop))
+        with self.clock("maps"):
+            return self.frame_from_outputs(cls, reg, region)
 
     def cell_to_displacement(self, loc: Loc, frame: NanoFrame) -> np.ndarray:
         """Image displacement (dy, dx) of cell ``loc``'s grid point from the crop centre (no regression)."""
@@ -333,20 +338,15 @@ class NanoTrackTracker(Tracker):
     def attach_clock(self, clock: StageClock) -> None:
         """Time this tracker's stages (crops, network, maps, move) on ``clock`` from now on."""
         self.clock = clock
+        self.branch.clock = clock
 
     def init(self, image: np.ndarray, box: np.ndarray) -> None:
         self.branch.init(image, box)
 
     def update(self, image: np.ndarray) -> np.ndarray:
-        branch = self.branch
-        with self.clock("crops"):
-            region = branch.search_region(image)
-        with self.clock("network"):
-            cls, reg = branch.network.respond(branch.template, branch.network.search(region.crop))
-        with self.clock("maps"):
-            frame = branch.frame_from_outputs(cls, reg, region)
-            loc = frame.best_cell()
+        frame = self.branch.respond(image)
+        loc = frame.best_cell()
         self.last_frame = frame
         self.tracking_score = float(frame.decision[loc])
         with self.clock("move"):
-            return branch.apply(loc, frame)
+            return self.branch.apply(loc, frame)
