@@ -1,10 +1,11 @@
 """``htnn demo``: the embedded default job, real tracking with the bundled weights on generated data.
 
 1. Generates (or reuses a cached copy of) the ``demo`` preset of the generated benchmark (GOT-10k layout).
-2. Runs HTNN and every baseline that has bundled weights over it, in parallel, resumably.
-3. Writes the paper-style overall and ablation tables, precision/success plots, the drift curves and one
-   annotated video under the output folder, then prints a terminal-width summary of the tables and notes
-   in plain words, and names the folder.
+2. Runs HTNN and every baseline over SiamFC that has bundled weights, and the NanoTrack family (the
+   bundled NanoTrack v2 network), over it, in parallel, resumably.
+3. Writes the paper-style overall table, the ablations over both branches, precision/success plots, the
+   drift curves and one annotated video under the output folder, then prints a terminal-width summary of
+   the tables and notes in plain words, and names the folder.
 """
 
 from __future__ import annotations
@@ -20,7 +21,12 @@ import numpy as np
 if TYPE_CHECKING:
     from htnn.experiments.common import ExperimentResult
 
-__all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo"]
+__all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo", "DEMO_NANOTRACK_ROLES"]
+
+#: The NanoTrack family beside the paper's trackers in the demo's overall table (its ablation has its own).
+DEMO_NANOTRACK_ROLES = ("nanotrack", "htnn_nano", "htnn_adaptive_nano")
+#: The tracker of the demo's annotated video (its S_A, M, S_C, S_H maps are shown below the frame).
+VIDEO_TRACKER = "htnn_nano"
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED = {
@@ -41,13 +47,14 @@ def default_cache() -> Path:
     return Path(os.environ.get("HTNN_CACHE", Path.home() / ".cache" / "htnn"))
 
 
-def _annotated_video(weights: str, seq: Any, path: Path, fps: float) -> Path | None:
-    """HTNN's track of ``seq`` with its maps as a video; returns the path written (see :mod:`htnn.viz`)."""
+def _annotated_video(tracker_name: str, seq: Any, path: Path, fps: float) -> Path | None:
+    """A tracker's track of ``seq`` with its maps as a video (bundled weights); returns the path written
+    (see :mod:`htnn.viz`)."""
     from htnn.trackers.registry import build_tracker
     from htnn.viz import VideoAnnotator
 
-    tracker = build_tracker("htnn", weights=weights, record=True)
-    with VideoAnnotator(path, fps=fps, title="htnn") as video:
+    tracker = build_tracker(tracker_name, record=True)
+    with VideoAnnotator(path, fps=fps, title=tracker_name) as video:
         for i in range(len(seq)):
             image = seq.frame(i)
             if i == 0:
@@ -122,7 +129,7 @@ def run_demo(
     from htnn.datasets.generator import generate_benchmark, preset, with_overrides
     from htnn.datasets.registry import load_dataset
     from htnn.evaluation.specs import DatasetSpec
-    from htnn.experiments.ablation import run_ablation
+    from htnn.experiments.ablation import NANOTRACK_ABLATION_ROLES, run_ablation
     from htnn.experiments.common import ExperimentContext, ResultCache, Selection
     from htnn.experiments.drift import run_drift
     from htnn.experiments.overall import OVERALL_ROLES, run_overall
@@ -150,12 +157,14 @@ def run_demo(
         hstnn_head=None if hstnn is None else str(hstnn),
         argv=["htnn", "demo", "--out", str(out)],
     )
-    print(f"[2/4] tracking with HTNN and the baselines ({workers} worker(s))")
-    overall = run_overall(ctx)
-    print("[3/4] ablation, drift analysis, precision/success plots")
+    roles = (*OVERALL_ROLES, *DEMO_NANOTRACK_ROLES)
+    print(f"[2/4] tracking with HTNN, the baselines and the NanoTrack family ({workers} worker(s))")
+    overall = run_overall(ctx, roles)
+    print("[3/4] ablations, drift analysis, precision/success plots")
     ablation = run_ablation(ctx)
+    ablation_nano = run_ablation(ctx, NANOTRACK_ABLATION_ROLES, name="ablation_nano")
     drift = run_drift(ctx)
-    _curve_plots(ctx, OVERALL_ROLES, out)
+    _curve_plots(ctx, roles, out)
 
     seqs = load_dataset("got10k", data_root, subset=split)
     # The annotated video: the sequence where HTNN's continuity matters most is the smoothest one.
@@ -163,12 +172,12 @@ def run_demo(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         seq = seqs[name]
-    video = out / f"htnn_{name}.webm"
-    print(f"[4/4] annotated video of {name}")
-    _annotated_video(str(weights), seq, video, fps=10.0)
+    video = out / f"{VIDEO_TRACKER}_{name}.webm"
+    print(f"[4/4] annotated video of {name} ({VIDEO_TRACKER})")
+    video = _annotated_video(VIDEO_TRACKER, seq, video, fps=10.0)
 
     print()
-    print(closing_summary([overall, ablation], overall.notes + drift.notes))
+    print(closing_summary([overall, ablation, ablation_nano], overall.notes + drift.notes))
     seconds = time.perf_counter() - start
     print(f"\nwrote everything under {out.resolve()} ({seconds:.0f} s):")
     for p in sorted(out.rglob("*")):
