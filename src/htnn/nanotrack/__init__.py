@@ -2,7 +2,8 @@
 
 Three inference engines behind one interface (:mod:`.network`: ONNX Runtime, a PyTorch port and
 ``cv2.dnn``), the tracking steps of OpenCV's ``cv2.TrackerNano`` (:mod:`.tracker`, constants in
-:mod:`.params`), the bundled v2 weights (:mod:`.weights`), and the writing of a (fine-tuned) network as
+:mod:`.params`), the branch on the CANN's grid that the hybrid trackers run on (:mod:`.grid`), the bundled
+v2 weights (:mod:`.weights`), and the writing of a (fine-tuned) network as
 the published files (:mod:`.export`; the fine-tuning is :mod:`htnn.training.nanotrack`).
 """
 

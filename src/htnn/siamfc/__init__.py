@@ -1,5 +1,6 @@
-"""The ANN branch: SiamFC (Bertinetto et al. 2016) backbone, head, crops, checkpoints, quantisation and the
-tracker; inference only (training lives in :mod:`htnn.training`)."""
+"""SiamFC (Bertinetto et al. 2016), the paper's ANN branch: backbone, head, crops, checkpoints, int8
+quantisation and the branch the hybrid runs on (:mod:`.branch`); inference only (training lives in
+:mod:`htnn.training`)."""
 
 from htnn.siamfc.backbone import AlexNetV1
 from htnn.siamfc.checkpoints import CheckpointError, load_siamfc
