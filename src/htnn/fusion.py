@@ -41,8 +41,8 @@ class FusionParams:
         motion_sigma: standard deviation (cells of the 85-cell grid) of the Gaussian smoothing of M; 5.5
             has the spread of a 19 x 19 box mean.
         motion_filter: ``"gaussian"`` (paper) or ``"box"`` (a 19 x 19 box mean, as the first author's earlier
-        public code had). motion_box: side of the box filter in cells of the 85-cell grid when
-        ``motion_filter="box"``.
+            public code had).
+        motion_box: side of the box filter in cells of the 85-cell grid when ``motion_filter="box"``.
     """
 
     nu_A: float = 0.008
