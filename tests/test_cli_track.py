@@ -267,3 +267,27 @@ def test_a_text_file_as_weights_is_named_in_one_line(tmp_path: Path, capsys: pyt
 def test_the_baselines_run_with_their_bundled_checkpoints(tmp_path: Path) -> None:
     for name in ("flynet", "hstnn"):
         assert _track_cli(tmp_path, None, "--tracker", name, "--box", "41,31,20,20") == 0
+
+
+def test_track_with_no_tracker_or_weights_runs_the_default_on_the_bundled_nanotrack(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A fresh clone's first command: a video, a box, nothing else (no ../shared): the default tracker
+    runs on the bundled NanoTrack network and follows the moving square."""
+    from htnn.evaluation.metrics import evaluate_sequence
+    from htnn.trackers.names import DEFAULT_TRACKER
+
+    monkeypatch.setenv("HTNN_SHARED", str(tmp_path / "absent"))
+    folder = _sequence_folder(tmp_path, 12)
+    video = tmp_path / "clip.mp4"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (120, 90))
+    for p in sorted(folder.iterdir()):
+        writer.write(cv2.imread(str(p)))
+    writer.release()
+    out = tmp_path / "boxes.txt"
+    assert main(["track", "--video", str(video), "--box", "41,31,20,20", "--out", str(out)]) == 0
+    info = json.loads((tmp_path / "boxes.run.json").read_text())
+    assert info["tracker"] == DEFAULT_TRACKER and info["weights"].startswith("bundled: NanoTrack v2")
+    assert DEFAULT_TRACKER in capsys.readouterr().err
+    truth = np.array([[41 + 2 * t, 31 + t, 20, 20] for t in range(12)], float)
+    assert evaluate_sequence(np.loadtxt(out, delimiter=","), truth).precision == 1.0

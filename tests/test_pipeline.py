@@ -178,6 +178,25 @@ def test_bad_boxes_and_images_get_clear_errors(tmp_path: Path) -> None:
         build_tracker("htnn", weights=tmp_path / "missing.pth")
 
 
+def test_trackers_of_one_process_share_a_loaded_network_without_changing_boxes(tmp_path: Path) -> None:
+    """An evaluation builds a tracker per sequence: the network is loaded (and int8-calibrated) once per
+    process, the boxes are those of a tracker on a freshly loaded network, and a changed file reloads."""
+    from htnn.siamfc.checkpoints import load_siamfc
+    from htnn.trackers.hybrid import HybridTracker
+
+    images, boxes = _moving_square(6)
+    weights = _random_weights(tmp_path)
+    first = build_tracker("htnn", weights=weights, precision="fp32")
+    second = build_tracker("siamfc", weights=weights, precision="fp32")
+    assert first.branch.net is second.branch.net
+    assert build_tracker("htnn", weights=weights, precision="int8").branch.net is not first.branch.net
+    config = make_config("htnn", precision="fp32")
+    fresh = HybridTracker(SiamFCBranch(load_siamfc(weights), config.ann), config, name="htnn")
+    assert np.array_equal(first.track(images, boxes[0])[0], fresh.track(images, boxes[0])[0])
+    torch.save({k: v + 1 for k, v in torch.load(weights).items()}, weights)  # a new file at the same path
+    assert build_tracker("htnn", weights=weights, precision="fp32").branch.net is not first.branch.net
+
+
 @pytest.mark.slow
 @needs_weights
 @needs_data

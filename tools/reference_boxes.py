@@ -4,12 +4,13 @@ A refactoring that must not change what any tracker computes is checked with thi
 boxes once at a trusted commit, then check the working tree against them. Boxes are compared exactly
 (float64, bit for bit) with one torch thread per process, so the arithmetic order is fixed.
 
-    python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2]
+    python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2] [--max-frames N]
     python tools/reference_boxes.py check --reference boxes.npz [--workers 2]
 
 The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
 of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
-``precision=fp32``. Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
+``precision=fp32``. ``--max-frames N`` records the first N frames of every track (a check then tracks
+the same prefixes). Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
 """
 
 from __future__ import annotations
@@ -41,8 +42,8 @@ def _sequence_specs() -> list[tuple[str, str, int | None]]:
     return specs
 
 
-def _track(job: tuple[str, str, str, int | None, str]) -> tuple[str, str, np.ndarray]:
-    tracker_name, seq_name, folder, target, weights = job
+def _track(job: tuple[str, str, str, int | None, str, int | None]) -> tuple[str, str, np.ndarray]:
+    tracker_name, seq_name, folder, target, weights, max_frames = job
     import warnings
 
     import torch
@@ -55,17 +56,22 @@ def _track(job: tuple[str, str, str, int | None, str]) -> tuple[str, str, np.nda
         warnings.simplefilter("ignore")
         seq = open_sequence(Path(folder), target=target)
     tracker = build_tracker(tracker_name, weights=weights, precision="fp32")
-    boxes, _ = tracker.track((seq.frame(i) for i in range(len(seq))), seq.boxes[0])
+    frames = len(seq) if max_frames is None else min(len(seq), max_frames)
+    boxes, _ = tracker.track((seq.frame(i) for i in range(frames)), seq.boxes[0])
     return tracker_name, seq_name, np.asarray(boxes, dtype=np.float64)
 
 
-def _run(trackers: list[str], workers: int) -> dict[str, np.ndarray]:
+def _run(trackers: list[str], workers: int, lengths: dict[str, int] | None = None) -> dict[str, np.ndarray]:
+    """Boxes of every tracker on every sequence; ``lengths`` ({"tracker/sequence": frames}) caps tracks."""
     from htnn.datasets.devdata import shared_weights
 
     weights = shared_weights()
     if weights is None:
         sys.exit("reference_boxes: ../shared/weights/siamfc_original is absent")
-    jobs = [(t, n, f, k, str(weights)) for t in trackers for n, f, k in _sequence_specs()]
+    lengths = lengths or {}
+    jobs = [
+        (t, n, f, k, str(weights), lengths.get(f"{t}/{n}")) for t in trackers for n, f, k in _sequence_specs()
+    ]
     out: dict[str, np.ndarray] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, (t, n, boxes) in enumerate(pool.map(_track, jobs), 1):
@@ -82,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     rec = sub.add_parser("record", help="track and write the boxes to an .npz file")
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
     rec.add_argument("--trackers", nargs="+", default=list(DEFAULT_TRACKERS), help="registry tracker names")
+    rec.add_argument("--max-frames", type=int, default=None, help="track only the first N frames of each")
     chk = sub.add_parser("check", help="track and compare with a recording")
     chk.add_argument("--reference", type=Path, required=True, help="an .npz file written by record")
     for p in (rec, chk):
@@ -89,7 +96,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     if args.command == "record":
-        boxes = _run(args.trackers, args.workers)
+        if args.max_frames is not None and args.max_frames < 2:
+            parser.error("--max-frames must be at least 2")
+        names = [n for n, _, _ in _sequence_specs()]
+        caps = {}
+        if args.max_frames is not None:
+            caps = {f"{t}/{n}": args.max_frames for t in args.trackers for n in names}
+        boxes = _run(args.trackers, args.workers, caps)
         np.savez_compressed(args.out, **boxes)
         print(f"wrote {len(boxes)} box tracks to {args.out}")
         return 0
@@ -99,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     reference = dict(np.load(args.reference))
     trackers = sorted({key.split("/")[0] for key in reference})
-    current = _run(trackers, args.workers)
+    current = _run(trackers, args.workers, {key: len(value) for key, value in reference.items()})
     differ = 0
     for key in sorted(reference):
         if key not in current:

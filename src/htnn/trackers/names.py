@@ -50,4 +50,4 @@ BASELINES = ("flynet", "hstnn")
 TRACKER_NAMES = (*VARIANTS, *ANN_TRACKERS, *BASELINES)
 
 #: The tracker ``htnn track`` runs when none is named.
-DEFAULT_TRACKER = "htnn"
+DEFAULT_TRACKER = "htnn_adaptive_nano"
