@@ -408,3 +408,15 @@ def test_by_source_rows(fake_root: Path, tmp_path: Path) -> None:
     )
     ov = run_overall(ctx).data["values"]
     assert list(ov) == ["A", "B", "fake (all)"]
+
+
+def test_every_tracker_an_experiment_can_show_has_a_plain_and_a_latex_label() -> None:
+    """The tables label each role twice (Markdown, LaTeX): a role without one fails only when it is shown."""
+    from htnn.demo import DEMO_NANOTRACK_ROLES
+    from htnn.experiments.ablation import ABLATION_ROLES, NANOTRACK_ABLATION_ROLES
+    from htnn.experiments.common import HYBRID_ROLES, LABELS, LATEX_LABELS, NANOTRACK_ROLES
+    from htnn.experiments.overall import OVERALL_ROLES
+
+    assert set(LABELS) == set(LATEX_LABELS)
+    shown = {*HYBRID_ROLES, *NANOTRACK_ROLES, *OVERALL_ROLES, *ABLATION_ROLES, *NANOTRACK_ABLATION_ROLES}
+    assert shown | set(DEMO_NANOTRACK_ROLES) <= set(LABELS)

@@ -27,6 +27,10 @@ __all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo", 
 DEMO_NANOTRACK_ROLES = ("nanotrack", "htnn_nano", "htnn_adaptive_nano")
 #: The tracker of the demo's annotated video (its S_A, M, S_C, S_H maps are shown below the frame).
 VIDEO_TRACKER = "htnn_nano"
+#: The SiamFC network's arithmetic in the demo: int8 is the fastest on both CPU classes (about 2x fp32
+#: on AVX2-only CPUs, 2x bf16 on AVX-512 ones) and on AVX-512 measured within 0.6 point of bf16 on real
+#: sequences (docs/results/bench/README.md); the demo is a user's first command, so it runs the fast one.
+DEMO_PRECISION = "int8"
 
 ASSETS = Path(__file__).resolve().parent / "assets"
 BUNDLED = {
@@ -155,10 +159,14 @@ def run_demo(
         weights=str(weights),
         flynet_weights=None if flynet is None else str(flynet),
         hstnn_head=None if hstnn is None else str(hstnn),
+        params={"precision": DEMO_PRECISION},
         argv=["htnn", "demo", "--out", str(out)],
     )
     roles = (*OVERALL_ROLES, *DEMO_NANOTRACK_ROLES)
-    print(f"[2/4] tracking with HTNN, the baselines and the NanoTrack family ({workers} worker(s))")
+    print(
+        f"[2/4] tracking with HTNN, the baselines (SiamFC network in {DEMO_PRECISION}) and the NanoTrack "
+        f"family ({workers} worker(s))"
+    )
     overall = run_overall(ctx, roles)
     print("[3/4] ablations, drift analysis, precision/success plots")
     ablation = run_ablation(ctx)

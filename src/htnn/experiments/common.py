@@ -90,6 +90,13 @@ LATEX_LABELS: dict[str, str] = {
     "cann_m": r"$\textbf{CANN}^{\mathrm{M}}$",
     "htnn_rep_only": r"\textbf{W/ Representation-fusion}",
     "htnn_est_only": r"\textbf{W/ Estimation-fusion}",
+    "htnn_adaptive": r"\textbf{HTNN adaptive}",
+    "nanotrack": r"$\textbf{ANN}^{\mathrm{NanoTrack}}$",
+    "htnn_nano": r"$\textbf{HTNN}^{\mathrm{NanoTrack}}$",
+    "cann_dh_nano": r"$\textbf{CANN}^{\mathrm{DH}}$\textbf{-NanoTrack}",
+    "htnn_nano_rep_only": r"\textbf{W/ Representation-fusion (NanoTrack)}",
+    "htnn_nano_est_only": r"\textbf{W/ Estimation-fusion (NanoTrack)}",
+    "htnn_adaptive_nano": r"\textbf{HTNN adaptive (NanoTrack)}",
 }
 #: Trackers of the HTNN family over SiamFC (one pipeline; the SiamFC weights and ``--set`` parameters apply).
 HYBRID_ROLES = ("htnn", "siamfc", "cann_m", "cann_dh", "htnn_rep_only", "htnn_est_only", "htnn_adaptive")
@@ -305,7 +312,8 @@ class ExperimentContext:
     """Everything an experiment needs: benchmarks, trackers' sources, cache and output folder.
 
     ``factories`` maps a role (``htnn``, ``siamfc``, ...) to a factory (import path or callable) replacing
-    the registry tracker (tests, custom trackers); ``params`` are applied to every HTNN-family tracker.
+    the registry tracker (tests, custom trackers); ``params`` are applied to every HTNN-family tracker over
+    SiamFC, and their ``precision`` to HSTNN (it runs the SiamFC network).
     """
 
     selections: list[Selection]
@@ -335,7 +343,10 @@ class ExperimentContext:
         if role == "hstnn":
             if not self.hstnn_head or not self.weights:
                 return None
-            return TrackerSpec("hstnn", None, {"head": str(self.hstnn_head), **params}, str(self.weights))
+            # HSTNN runs the SiamFC network: the arithmetic chosen for the others applies to it too
+            arithmetic = {"precision": self.params["precision"]} if "precision" in self.params else {}
+            spec_params = {"head": str(self.hstnn_head), **arithmetic, **params}
+            return TrackerSpec("hstnn", None, spec_params, str(self.weights))
         merged = {**self.params, **params}
         return canonical_params(
             TrackerSpec(role, None, merged, None if self.weights is None else str(self.weights))

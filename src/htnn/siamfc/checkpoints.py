@@ -23,6 +23,7 @@ from htnn.siamfc.network import SiamNet
 __all__ = [
     "CheckpointError",
     "load_siamfc",
+    "shared_siamfc",
     "load_state_dict_strict",
     "read_checkpoint",
     "read_model_checkpoint",
@@ -146,4 +147,30 @@ def load_siamfc(
     net = SiamNet(head=head)
     # Accept head-less layouts only: siamfc-pytorch has no head parameters.
     load_state_dict_strict(net, state, str(p))
+    return net
+
+
+#: SiamFC networks this process has loaded, by (file, its size and mtime, head, arithmetic): an evaluation
+#: builds one tracker per sequence, and an int8 network costs seconds of calibration to build.
+_SHARED_NETWORKS: dict[tuple[object, ...], SiamNet] = {}
+_SHARED_NETWORKS_KEPT = 4
+
+
+def shared_siamfc(
+    path: str | Path, out_scale: float | None = None, out_bias: float | None = None, precision: str = "auto"
+) -> SiamNet:
+    """:func:`load_siamfc` prepared for ``precision``, loaded once per process and shared by the trackers
+    built from it (inference never changes a network; a changed file on disk is loaded anew)."""
+    from htnn.siamfc.network import resolve_precision
+
+    p = Path(path)
+    stat = p.stat()
+    precision = resolve_precision(precision)
+    key = (str(p.resolve()), stat.st_size, stat.st_mtime_ns, out_scale, out_bias, precision)
+    net = _SHARED_NETWORKS.get(key)
+    if net is None:
+        net = load_siamfc(p, out_scale=out_scale, out_bias=out_bias).prepare_inference(precision)
+        if len(_SHARED_NETWORKS) >= _SHARED_NETWORKS_KEPT:
+            _SHARED_NETWORKS.pop(next(iter(_SHARED_NETWORKS)))
+        _SHARED_NETWORKS[key] = net
     return net

@@ -41,9 +41,9 @@ from htnn.images import as_rgb
 from htnn.siamfc.branch import SiamFCBranch, SiamFCParams
 from htnn.siamfc.checkpoints import (
     CheckpointError,
-    load_siamfc,
     load_state_dict_strict,
     read_model_checkpoint,
+    shared_siamfc,
 )
 from htnn.siamfc.network import SiamNet
 from htnn.trackers.base import Tracker, validate_box
@@ -316,5 +316,6 @@ def build_hstnn_tracker(
             f"{str(trained_on['sha256'])[:12]}...), not on {siamfc_path}",
             stacklevel=2,
         )
-    net = load_siamfc(siamfc_path, out_scale=out_scale, out_bias=out_bias)
-    return HSTNNTracker(net, temporal, SiamFCParams(**params))
+    siamfc = SiamFCParams(**params)
+    net = shared_siamfc(siamfc_path, out_scale, out_bias, siamfc.precision)
+    return HSTNNTracker(net, temporal, siamfc)

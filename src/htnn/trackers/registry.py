@@ -164,32 +164,6 @@ def _nanotrack_network(weights: str | os.PathLike | None, engine: str) -> Any:
     return load_network(engine, files, threads=1)
 
 
-#: SiamFC networks this process has loaded, by (file, its size and mtime, head, arithmetic): an evaluation
-#: builds one tracker per sequence, and an int8 network costs seconds of calibration to build.
-_SIAMFC_NETWORKS: dict[tuple[Any, ...], Any] = {}
-_SIAMFC_NETWORKS_KEPT = 4
-
-
-def _siamfc_network(
-    path: str | os.PathLike, out_scale: float | None, out_bias: float | None, precision: str
-) -> Any:
-    """The SiamFC network of ``path`` prepared for ``precision``, shared by the trackers of this process
-    (inference never changes it; a changed file on disk is loaded anew)."""
-    from htnn.siamfc.checkpoints import load_siamfc
-    from htnn.siamfc.network import resolve_precision
-
-    stat = os.stat(path)
-    precision = resolve_precision(precision)
-    key = (os.path.realpath(path), stat.st_size, stat.st_mtime_ns, out_scale, out_bias, precision)
-    net = _SIAMFC_NETWORKS.get(key)
-    if net is None:
-        net = load_siamfc(path, out_scale=out_scale, out_bias=out_bias).prepare_inference(precision)
-        if len(_SIAMFC_NETWORKS) >= _SIAMFC_NETWORKS_KEPT:
-            _SIAMFC_NETWORKS.pop(next(iter(_SIAMFC_NETWORKS)))
-        _SIAMFC_NETWORKS[key] = net
-    return net
-
-
 def _hybrid_factory(variant: str) -> Factory:
     def factory(
         weights: str | os.PathLike | None = None,
@@ -207,7 +181,9 @@ def _hybrid_factory(variant: str) -> Factory:
                 raise KeyError("out_bias and out_scale are SiamFC's head settings; NanoTrack has logit_scale")
             branch = NanoGridBranch(_nanotrack_network(weights, engine), config.ann)
         else:
-            net = _siamfc_network(resolve_weights(weights), out_scale, out_bias, config.ann.precision)
+            from htnn.siamfc.checkpoints import shared_siamfc
+
+            net = shared_siamfc(resolve_weights(weights), out_scale, out_bias, config.ann.precision)
             branch = SiamFCBranch(net, config.ann)
         if variant in ADAPTIVE_VARIANTS:
             from htnn.adaptive.tracker import AdaptiveTracker
