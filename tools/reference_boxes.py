@@ -10,7 +10,9 @@ boxes once at a trusted commit, then check the working tree against them. Boxes 
 The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
 of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
 ``precision=fp32``. ``--max-frames N`` records the first N frames of every track (a check then tracks
-the same prefixes). Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
+the same prefixes). ``tools/reference_boxes_fp32_first40.npz`` is such a recording: the five default
+trackers, the first 40 frames of all 30 tracks. Exit status 0 when every box is identical, 1 otherwise,
+2 on a usage error.
 """
 
 from __future__ import annotations
