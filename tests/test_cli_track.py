@@ -182,8 +182,12 @@ def test_track_otb_sequence_takes_annotation_box(tmp_path: Path, original_weight
 
 
 def _track_cli(tmp_path: Path, weights: Path | None, *extra: str) -> int:
+    """``htnn track`` on a small folder; a SiamFC tracker unless ``extra`` names one (the default tracker
+    runs on NanoTrack, which takes neither SiamFC weights nor ``precision``)."""
     folder = tmp_path / "seq" if (tmp_path / "seq").is_dir() else _sequence_folder(tmp_path, 4)
     args = ["track", "--sequence", str(folder), "--out", str(tmp_path / "o.txt"), "--set", "precision=fp32"]
+    if "--tracker" not in extra:
+        args += ["--tracker", "siamfc"]
     if weights is not None:
         args += ["--weights", str(weights)]
     return main([*args, *extra])

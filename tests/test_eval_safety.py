@@ -394,7 +394,7 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 @needs_proc
 def test_ctrl_c_stops_cleanly_with_one_message(tmp_path):
     data = tmp_path / "data"
-    T.make_moving_sequences(data, 4, frames=6)
+    T.make_moving_sequences(data, 8, frames=6)  # 7 s of tracking a worker: Ctrl-C comes long before the end
     out = tmp_path / "out"
     run = subprocess.Popen(
         _eval_command(data, out, "--trackers", ORACLE, "--set", "delay=0.3", "--workers", "2"),

@@ -177,7 +177,7 @@ def test_demo_preset_covers_every_attribute_and_frame_rate():
     assert len(specs) == 12 and all(60 <= s.n_frames <= 120 and s.split == "test" for s in specs)
     demo = plan_sequences(preset("demo"))
     assert [s.attributes for s in demo] == [s.attributes for s in specs]
-    assert sum(s.n_frames for s in demo) == 630 and sum(s.n_frames for s in specs) == 1050
+    assert sum(s.n_frames for s in demo) == 210 and sum(s.n_frames for s in specs) == 1050
     assert set(ATTRIBUTES) <= {a for s in specs for a in s.attributes}
     assert {240, 60, 30, 10} <= {s.fps for s in specs}
     pairs = [p.scene for p in DEMO_SCHEDULE if "camera_motion" in p.attributes]

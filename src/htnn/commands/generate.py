@@ -41,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", required=True, help="root folder (gets <split>/<seq>/... and manifest.json)")
     p.add_argument("--preset", choices=("demo", "test", "train"), default="demo", help="test: 12 test "
-                   "sequences (1,050 frames); demo: the same with 60%% of the frames (htnn demo); train: 200 "
+                   "sequences (1,050 frames); demo: the same with 20%% of the frames (htnn demo); train: 200 "
                    "training sequences of 50 frames")  # fmt: skip
     p.add_argument("--seed", type=int, default=None, help="base seed (default: the preset's)")
     p.add_argument("--sequences", type=int, default=None, help="number of sequences (default: the preset's)")

@@ -184,10 +184,10 @@ TEST_SCHEDULE: tuple[SequencePlan, ...] = (
     _p("out_of_view scale_variation camera_motion", 10, 60, 7),
 )
 
-# The same 12 plans with 60 % of the frames (630 in all instead of 1,050): what `htnn demo` tracks with
-# eight trackers inside its 5-minute budget on 2 cores.
+# The same 12 plans with a fifth of the frames (210 in all instead of 1,050): `htnn demo` tracks them with
+# 15 trackers, 7 of them on the SiamFC network, within 3 minutes on 2 cores of an AVX2-only CPU.
 DEMO_SCHEDULE: tuple[SequencePlan, ...] = tuple(
-    dataclasses.replace(p, n_frames=int(round(0.6 * p.n_frames))) for p in TEST_SCHEDULE
+    dataclasses.replace(p, n_frames=int(round(0.2 * p.n_frames))) for p in TEST_SCHEDULE
 )
 
 PRESETS: dict[str, GeneratorConfig] = {
@@ -198,7 +198,7 @@ PRESETS: dict[str, GeneratorConfig] = {
 
 
 def preset(name: str) -> GeneratorConfig:
-    """The named preset config (``test``: 12 test sequences, 1,050 frames; ``demo``: the same plans with 60 %
+    """The named preset config (``test``: 12 test sequences, 1,050 frames; ``demo``: the same plans with 20 %
     of the frames; ``train``: 200 x 50-frame training sequences)."""
     if name not in PRESETS:
         raise ValueError(f"unknown generator preset {name!r}; use one of {sorted(PRESETS)}")
