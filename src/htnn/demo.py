@@ -27,9 +27,10 @@ __all__ = ["ASSETS", "bundled", "default_cache", "closing_summary", "run_demo", 
 DEMO_NANOTRACK_ROLES = ("nanotrack", "htnn_nano", "htnn_adaptive_nano")
 #: The tracker of the demo's annotated video (its S_A, M, S_C, S_H maps are shown below the frame).
 VIDEO_TRACKER = "htnn_nano"
-#: The SiamFC network's arithmetic in the demo: int8 is the fastest on both CPU classes (about 2x fp32
-#: on AVX2-only CPUs, 2x bf16 on AVX-512 ones) and on AVX-512 measured within 0.6 point of bf16 on real
-#: sequences (docs/results/bench/README.md); the demo is a user's first command, so it runs the fast one.
+#: The SiamFC network's arithmetic in the demo: int8 is the fastest on both CPU classes (1.6x fp32 end to
+#: end on AVX2-only CPUs, 2x bf16 on AVX-512 ones), which keeps the demo within 3 minutes. It is not free
+#: on AVX2-only CPUs: -2.1 Pr / -2.5 SR points against fp32 on the 29 real sequences (on AVX-512 within
+#: 0.6 point of bf16 on 15; docs/results/bench/README.md), so the trackers' own default stays fp32 there.
 DEMO_PRECISION = "int8"
 
 ASSETS = Path(__file__).resolve().parent / "assets"
