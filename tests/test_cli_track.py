@@ -29,6 +29,15 @@ def _sequence_folder(tmp_path: Path, frames: int = 5) -> Path:
     return folder
 
 
+def _video_of(folder: Path, video: Path) -> Path:
+    """The frames of ``folder`` as an mp4v video file (10 fps)."""
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (120, 90))
+    for p in sorted(folder.iterdir()):
+        writer.write(cv2.imread(str(p)))
+    writer.release()
+    return video
+
+
 @pytest.fixture()
 def random_weights(tmp_path: Path) -> Path:
     torch.manual_seed(0)
@@ -76,12 +85,7 @@ def test_track_plain_folder_with_box_writes_one_line_per_frame(tmp_path: Path, r
 
 
 def test_track_video_file(tmp_path: Path, random_weights: Path) -> None:
-    folder = _sequence_folder(tmp_path, 4)
-    video = tmp_path / "clip.mp4"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (120, 90))
-    for p in sorted(folder.iterdir()):
-        writer.write(cv2.imread(str(p)))
-    writer.release()
+    video = _video_of(_sequence_folder(tmp_path, 4), tmp_path / "clip.mp4")
     out = tmp_path / "v.txt"
     assert (
         main(
@@ -282,12 +286,7 @@ def test_track_with_no_tracker_or_weights_runs_the_default_on_the_bundled_nanotr
     from htnn.trackers.names import DEFAULT_TRACKER
 
     monkeypatch.setenv("HTNN_SHARED", str(tmp_path / "absent"))
-    folder = _sequence_folder(tmp_path, 12)
-    video = tmp_path / "clip.mp4"
-    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"mp4v"), 10, (120, 90))
-    for p in sorted(folder.iterdir()):
-        writer.write(cv2.imread(str(p)))
-    writer.release()
+    video = _video_of(_sequence_folder(tmp_path, 12), tmp_path / "clip.mp4")
     out = tmp_path / "boxes.txt"
     assert main(["track", "--video", str(video), "--box", "41,31,20,20", "--out", str(out)]) == 0
     info = json.loads((tmp_path / "boxes.run.json").read_text())

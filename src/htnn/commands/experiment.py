@@ -29,9 +29,6 @@ HELP = {
 NAMES = tuple(HELP)
 
 
-#: Widest table printed to the terminal; wider ones are only written (Markdown, CSV, LaTeX).
-
-
 def _csv(text: str) -> list[str]:
     return [t.strip() for t in text.split(",") if t.strip()]
 
