@@ -185,7 +185,7 @@ TEST_SCHEDULE: tuple[SequencePlan, ...] = (
 )
 
 # The same 12 plans with a fifth of the frames (210 in all instead of 1,050): `htnn demo` tracks them with
-# 15 trackers, 7 of them on the SiamFC network, within 3 minutes on 2 cores of an AVX2-only CPU.
+# 14 trackers (7 on the SiamFC weights), within 3 minutes on 2 cores of an AVX2-only CPU.
 DEMO_SCHEDULE: tuple[SequencePlan, ...] = tuple(
     dataclasses.replace(p, n_frames=int(round(0.2 * p.n_frames))) for p in TEST_SCHEDULE
 )
