@@ -101,8 +101,14 @@ LATEX_LABELS: dict[str, str] = {
 #: Trackers of the HTNN family over SiamFC (one pipeline; the SiamFC weights and ``--set`` parameters apply).
 HYBRID_ROLES = ("htnn", "siamfc", "cann_m", "cann_dh", "htnn_rep_only", "htnn_est_only", "htnn_adaptive")
 #: NanoTrack and the family over it: the bundled NanoTrack network; SiamFC's weights and --set do not apply.
-NANOTRACK_ROLES = ("nanotrack", "htnn_nano", "cann_dh_nano", "htnn_nano_rep_only", "htnn_nano_est_only")
-NANOTRACK_ROLES = (*NANOTRACK_ROLES, "htnn_adaptive_nano")
+NANOTRACK_ROLES = (
+    "nanotrack",
+    "htnn_nano",
+    "cann_dh_nano",
+    "htnn_nano_rep_only",
+    "htnn_nano_est_only",
+    "htnn_adaptive_nano",
+)
 
 
 @dataclass(frozen=True)
