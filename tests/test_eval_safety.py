@@ -394,11 +394,14 @@ def test_workers_die_with_a_killed_parent(tmp_path):
 @needs_proc
 def test_ctrl_c_stops_cleanly_with_one_message(tmp_path):
     data = tmp_path / "data"
-    T.make_moving_sequences(data, 8, frames=6)  # 7 s of tracking a worker: Ctrl-C comes long before the end
+    T.make_moving_sequences(data, 4, frames=6)
     out = tmp_path / "out"
+    # SIGINT at its default in the run, as in a terminal: a suite started in the background (``cmd &``)
+    # inherits it ignored, and a Python process started with SIGINT ignored never sees Ctrl-C
     run = subprocess.Popen(
         _eval_command(data, out, "--trackers", ORACLE, "--set", "delay=0.3", "--workers", "2"),
         env=_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         assert _wait_for(lambda: any((out / "results" / "oracle").glob("*.txt"))), "nothing tracked"
