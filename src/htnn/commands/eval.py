@@ -98,9 +98,17 @@ def finite_float(text: str) -> float:
 
 
 def add_backend_arguments(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--workers``, ``--backend``, ``--scheduler`` and ``--ray-address`` (``htnn eval`` and
+    """``--workers``, ``--batch``, ``--backend``, ``--scheduler`` and ``--ray-address`` (``htnn eval`` and
     ``htnn experiment``)."""
     p.add_argument("--workers", type=int, default=1, help="parallel workers (1 = in-process)")
+    p.add_argument(
+        "--batch",
+        type=int,
+        default=1,
+        metavar="K",
+        help="sequences of a tracker each worker steps in lock-step, their SiamFC search crops through the "
+        "network in one batch (the same boxes; other trackers run one at a time); default 1",
+    )
     p.add_argument("--backend", choices=("local", "dask", "ray"), default="local", help=BACKEND_HELP)
     p.add_argument(
         "--scheduler",
@@ -243,8 +251,8 @@ def run(args: argparse.Namespace) -> int:
 
     params = parse_assignments(args.params)
     options = parse_assignments(args.dataset_opts)
-    if args.stride < 1 or args.workers < 1:
-        raise ValueError("--stride and --workers must be >= 1")
+    if args.stride < 1 or args.workers < 1 or args.batch < 1:
+        raise ValueError("--stride, --workers and --batch must be >= 1")
     if not 0 <= args.stride_offset < args.stride:
         raise ValueError(f"--stride-offset must be in [0, {args.stride})")
     address = cluster_address(args)
@@ -264,6 +272,7 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.no_progress,
             export=args.export,
             address=address,
+            batch=args.batch,
         )
     except KeyboardInterrupt:
         signal.signal(signal.SIGINT, signal.SIG_IGN)  # one message, even if Ctrl-C is pressed again

@@ -224,8 +224,8 @@ def build_context(args: argparse.Namespace, argv: list[str] | None = None):
     from htnn.evaluation.specs import parse_assignments
     from htnn.experiments.common import ExperimentContext, ResultCache
 
-    if args.workers < 1 or args.stride < 1:
-        raise ValueError("--workers and --stride must be >= 1")
+    if args.workers < 1 or args.stride < 1 or args.batch < 1:
+        raise ValueError("--workers, --stride and --batch must be >= 1")
     for w in (args.weights, args.flynet_weights, args.hstnn_head):
         if w is not None and not Path(w).is_file():
             raise FileNotFoundError(f"checkpoint not found: {w}")
@@ -238,6 +238,7 @@ def build_context(args: argparse.Namespace, argv: list[str] | None = None):
         args.backend,
         progress=not args.no_progress,
         address=cluster_address(args),
+        batch=args.batch,
     )
     factories = {}
     for item in args.factory:

@@ -35,7 +35,16 @@ import numpy as np
 from htnn.evaluation.specs import WorkItem
 from htnn.evaluation.store import TrackerResults
 
-__all__ = ["BACKENDS", "BackendUnavailableError", "TrackingError", "run_item", "execute", "progress_bar"]
+__all__ = [
+    "BACKENDS",
+    "BackendUnavailableError",
+    "TrackingError",
+    "run_item",
+    "run_unit",
+    "lockstep_units",
+    "execute",
+    "progress_bar",
+]
 
 BACKENDS = ("local", "dask", "ray")
 #: What every backend calls, in this process, with the summary of each finished item (``run_item``'s).
@@ -59,27 +68,22 @@ def _seed_everything(seed: int) -> None:
         torch.manual_seed(seed)
 
 
-def run_item(item: WorkItem) -> dict[str, Any]:
-    """Track one sequence and write its result files atomically (runs in any worker).
+def _tracking_error(item: WorkItem, exc: BaseException) -> TrackingError:
+    message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+    return TrackingError(
+        f"tracker {item.tracker.name!r} on sequence {item.sequence!r} of {item.dataset.name}: "
+        f"{type(exc).__name__}: {message}"
+    )
 
-    Any failure is raised as :class:`TrackingError` naming the tracker and the sequence (the original
-    exception is its cause), so a bad parameter or a broken tracker reaches the user as one line whichever
-    process it happened in.
-    """
+
+def _track_and_save(item: WorkItem, seq: Any, tracker: Any) -> dict[str, Any]:
+    """Track ``seq`` with the built ``tracker``, check the result's length and save it atomically."""
     try:
-        seq = item.dataset.sequence(item.sequence)
-        _seed_everything(item.seed)
-        tracker = item.tracker.build()
-        _seed_everything(item.seed)
         boxes, times = tracker.track(iter(seq), seq.init_box)
         boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
         times = np.asarray(times, dtype=np.float64).reshape(-1)
     except Exception as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        raise TrackingError(
-            f"tracker {item.tracker.name!r} on sequence {item.sequence!r} of {item.dataset.name}: "
-            f"{type(exc).__name__}: {message}"
-        ) from exc
+        raise _tracking_error(item, exc) from exc
     if len(boxes) != len(seq) or len(times) != len(seq):
         raise TrackingError(
             f"tracker {item.tracker.name!r} returned {len(boxes)} boxes / {len(times)} times "
@@ -93,6 +97,85 @@ def run_item(item: WorkItem) -> dict[str, Any]:
         "seconds": float(times.sum()),
         "pid": os.getpid(),
     }
+
+
+def _load_and_build(item: WorkItem) -> tuple[Any, Any]:
+    """The item's sequence and its freshly built tracker (the RNGs seeded before the build)."""
+    try:
+        seq = item.dataset.sequence(item.sequence)
+        _seed_everything(item.seed)
+        return seq, item.tracker.build()
+    except Exception as exc:
+        raise _tracking_error(item, exc) from exc
+
+
+def run_item(item: WorkItem) -> dict[str, Any]:
+    """Track one sequence and write its result files atomically (runs in any worker).
+
+    Any failure is raised as :class:`TrackingError` naming the tracker and the sequence (the original
+    exception is its cause), so a bad parameter or a broken tracker reaches the user as one line whichever
+    process it happened in.
+    """
+    seq, tracker = _load_and_build(item)
+    _seed_everything(item.seed)
+    return _track_and_save(item, seq, tracker)
+
+
+def run_unit(unit: list[WorkItem]) -> list[dict[str, Any]]:
+    """Track a unit of items: one item as :func:`run_item`; several items of one tracker in lock-step
+    (:mod:`htnn.evaluation.lockstep`: their network calls batched), each saved as soon as it ends.
+
+    A failing sequence leaves the round; the others finish and are saved before its error is raised.
+    """
+    if len(unit) == 1:
+        return [run_item(unit[0])]
+    from htnn.evaluation.lockstep import batched_network
+
+    built = [_load_and_build(item) for item in unit]
+    lockstep = batched_network([tracker for _, tracker in built])
+    if lockstep is None:  # no shared SiamFC network to batch: one after another
+        return [run_item(item) for item in unit]
+    records: list[dict[str, Any] | None] = [None] * len(unit)
+    errors: list[BaseException] = []
+
+    def track(i: int) -> None:
+        try:
+            records[i] = _track_and_save(unit[i], *built[i])
+        except BaseException as exc:
+            errors.append(exc)
+        finally:
+            lockstep.leave()
+
+    _seed_everything(unit[0].seed)
+    threads = [
+        threading.Thread(target=track, args=(i,), name=f"htnn-lockstep-{i}", daemon=True)
+        for i in range(len(unit))
+    ]
+    for _ in threads:  # every participant joins before the first round can run
+        lockstep.join()
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    if errors:
+        raise errors[0]
+    return [r for r in records if r is not None]
+
+
+def lockstep_units(items: list[WorkItem], batch: int) -> list[list[WorkItem]]:
+    """Units of work for ``batch`` sequences in lock-step: each tracker's items (same tracker folder and
+    seed) longest first, in chunks of ``batch``, so a chunk's sequences end at about the same time and
+    the longest chunks start first."""
+    if batch <= 1:
+        return [[item] for item in items]
+    groups: dict[tuple[str, int], list[WorkItem]] = {}
+    for item in items:
+        groups.setdefault((item.tracker_dir, item.seed), []).append(item)
+    units = []
+    for group in groups.values():
+        group = sorted(group, key=lambda it: -it.frames)
+        units += [group[i : i + batch] for i in range(0, len(group), batch)]
+    return sorted(units, key=lambda u: -max(it.frames for it in u))
 
 
 def progress_bar(total: int, initial: int, desc: str, enabled: bool) -> Any:
@@ -170,11 +253,13 @@ def execute(
     bar: Any,
     threads_per_worker: int = 1,
     address: str | None = None,
+    batch: int = 1,
 ) -> list[dict[str, Any]]:
     """Run every item on ``backend``; returns the items' records in completion order.
 
     ``bar`` is updated once per finished item. ``address`` is the Dask scheduler or Ray cluster to use
-    instead of a local one. The first failing item's error is raised after the items already running
+    instead of a local one. ``batch`` > 1 tracks up to that many sequences of a tracker in lock-step per
+    worker (:func:`run_unit`). The first failing item's error is raised after the items already running
     have finished (their results are kept); an interrupt stops at once.
     """
     if backend not in BACKENDS:
@@ -188,22 +273,26 @@ def execute(
         bar.set_postfix_str(f"{info['tracker']}/{info['sequence']}", refresh=False)
         bar.update(1)
 
+    if batch < 1:
+        raise ValueError(f"batch must be >= 1, got {batch}")
     if not items:
         return done
-    workers = max(1, min(workers, len(items)))
+    units = lockstep_units(items, batch)
+    workers = max(1, min(workers, len(units)))
     if backend == "local" and workers == 1:
-        for item in items:
-            finished(run_item(item))
+        for unit in units:
+            for info in run_unit(unit):
+                finished(info)
     elif backend == "local":
-        _run_local_pool(items, workers, threads_per_worker, finished)
+        _run_local_pool(units, workers, threads_per_worker, finished)
     elif backend == "dask":
-        _run_dask(items, workers, threads_per_worker, address, finished)
+        _run_dask(units, workers, threads_per_worker, address, finished)
     else:
-        _run_ray(items, workers, threads_per_worker, address, finished)
+        _run_ray(units, workers, threads_per_worker, address, finished)
     return done
 
 
-def _run_local_pool(items: list[WorkItem], workers: int, threads: int, finished: ItemFinished) -> None:
+def _run_local_pool(units: list[list[WorkItem]], workers: int, threads: int, finished: ItemFinished) -> None:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     before = set(multiprocessing.active_children())
@@ -214,11 +303,12 @@ def _run_local_pool(items: list[WorkItem], workers: int, threads: int, finished:
             initializer=_local_worker_setup,
             initargs=(os.getpid(), threads),
         )
-        futures = [pool.submit(run_item, item) for item in items]
+        futures = [pool.submit(run_unit, unit) for unit in units]
     pool_processes = [p for p in multiprocessing.active_children() if p not in before]
     try:
         for fut in as_completed(futures):
-            finished(fut.result())
+            for info in fut.result():
+                finished(info)
     except Exception:  # a failed item: let the running ones finish and save, start no other
         pool.shutdown(wait=True, cancel_futures=True)
         raise
@@ -233,7 +323,7 @@ def _run_local_pool(items: list[WorkItem], workers: int, threads: int, finished:
 
 
 def _run_dask(
-    items: list[WorkItem], workers: int, threads: int, address: str | None, finished: ItemFinished
+    units: list[list[WorkItem]], workers: int, threads: int, address: str | None, finished: ItemFinished
 ) -> None:
     try:
         from distributed import Client, LocalCluster
@@ -263,22 +353,23 @@ def _run_dask(
             except OSError as exc:
                 raise OSError(f"cannot reach the dask scheduler at {address}: {exc}") from None
         client.run(_limit_threads, threads)
-        futures = client.map(run_item, items, pure=False)
+        futures = client.map(run_unit, units, pure=False)
         try:
             for fut in dask_completed(futures):
-                finished(fut.result())
+                for info in fut.result():
+                    finished(info)
         except BaseException:
             client.cancel(futures)
             raise
 
 
-def _ray_item(item: WorkItem, threads: int) -> dict[str, Any]:
+def _ray_unit(unit: list[WorkItem], threads: int) -> list[dict[str, Any]]:
     _limit_threads(threads)
-    return run_item(item)
+    return run_unit(unit)
 
 
 def _run_ray(
-    items: list[WorkItem], workers: int, threads: int, address: str | None, finished: ItemFinished
+    units: list[list[WorkItem]], workers: int, threads: int, address: str | None, finished: ItemFinished
 ) -> None:
     os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -301,12 +392,13 @@ def _run_ray(
         except ConnectionError as exc:
             raise OSError(f"cannot reach the ray cluster at {address}: {exc}") from None
     try:
-        remote = ray.remote(num_cpus=1)(_ray_item)
-        pending = [remote.remote(item, threads) for item in items]
+        remote = ray.remote(num_cpus=1)(_ray_unit)
+        pending = [remote.remote(unit, threads) for unit in units]
         try:
             while pending:
                 ready, pending = ray.wait(pending, num_returns=1)
-                finished(ray.get(ready[0]))
+                for info in ray.get(ready[0]):
+                    finished(info)
         except BaseException:
             for ref in pending:
                 ray.cancel(ref, force=True)

@@ -186,13 +186,16 @@ def run_evaluation(
     threads_per_worker: int = 1,
     drift_params: DriftParams | None = None,
     address: str | None = None,
+    batch: int = 1,
 ) -> dict[str, Any]:
     """Track, resume, report; returns the summary (the content of ``OUT/summary.json``).
 
     ``skip_first`` None means the dataset's protocol (:attr:`DatasetSpec.skips_first_frame`: GOT-10k
     leaves out frame 0). ``export`` is ``"got10k"`` or ``"trackingnet"`` (:mod:`htnn.evaluation.export`):
     a zip per tracker under ``OUT/export/<format>/``, refused unless every sequence of the split is
-    tracked. ``address`` is a Dask scheduler or Ray cluster address for those backends.
+    tracked. ``address`` is a Dask scheduler or Ray cluster address for those backends. ``batch`` > 1
+    tracks that many sequences of a tracker in lock-step per worker, their network calls batched
+    (:mod:`htnn.evaluation.lockstep`; the same boxes).
     """
     from htnn import __version__
 
@@ -231,7 +234,8 @@ def run_evaluation(
                 if tracker_results.is_complete(seq.name, len(seq)):
                     skipped += 1
                 else:
-                    items.append(WorkItem(spec, dataset, seq.name, str(tracker_results.directory), seed))
+                    folder = str(tracker_results.directory)
+                    items.append(WorkItem(spec, dataset, seq.name, folder, seed, frames=len(seq)))
 
         run_cfg = {
             "dataset": dataset.name,
@@ -247,13 +251,14 @@ def run_evaluation(
             "weights": weights,
             "backend": backend,
             "workers": workers,
+            "batch": batch,
             "htnn_version": __version__,
         }
         atomic_write_text(store.out / "config.json", json_text(run_cfg))
 
         with progress_bar(len(items) + skipped, skipped, f"eval {dataset.name}", progress) as bar:
             try:
-                execute(items, backend, workers, bar, threads_per_worker, address)
+                execute(items, backend, workers, bar, threads_per_worker, address, batch)
             except BaseException:  # the local workers are stopped: what they were writing is stale
                 remove_stale_temporaries(store.temporary_folders())
                 raise

@@ -346,3 +346,4 @@ class WorkItem:
     sequence: str
     tracker_dir: str
     seed: int = 0
+    frames: int = 0  # the sequence's frame count where known (orders lock-step units, longest first)

@@ -206,6 +206,7 @@ class ResultCache:
         backend: str = "local",
         progress: bool = False,
         address: str | None = None,
+        batch: int = 1,
     ) -> None:
         self.root = Path(root)
         self.root.mkdir(parents=True, exist_ok=True)
@@ -214,6 +215,7 @@ class ResultCache:
         self.workers = workers
         self.backend = backend
         self.address = address
+        self.batch = batch
         self.progress = progress
         self.tracked = 0  # sequences tracked by this cache object (tests, logs)
         self.imported = 0
@@ -281,11 +283,15 @@ class ResultCache:
                     seq = sel.dataset.sequence(name)
                     if target.is_complete(name, len(seq)) or self._try_import(digest, target, seq):
                         continue
-                    items.append(WorkItem(spec, sel.dataset, name, str(target.directory), self.seed))
+                    items.append(
+                        WorkItem(spec, sel.dataset, name, str(target.directory), self.seed, frames=len(seq))
+                    )
             if items:
                 with progress_bar(total, total - len(items), "track", self.progress) as bar:
                     try:
-                        execute(items, self.backend, self.workers, bar, address=self.address)
+                        execute(
+                            items, self.backend, self.workers, bar, address=self.address, batch=self.batch
+                        )
                     except BaseException:  # the local workers are stopped: what they were writing is stale
                         folders = [self.root / d for d in prepared]
                         remove_stale_temporaries(folders + [f / "times" for f in folders])
