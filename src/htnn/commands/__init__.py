@@ -1,1 +1,19 @@
 """Command-line subcommands (see htnn.cli)."""
+
+from __future__ import annotations
+
+import argparse
+
+__all__ = ["add_repeated"]
+
+
+def add_repeated(
+    p: argparse.ArgumentParser | argparse._ArgumentGroup,
+    flag: str,
+    metavar: str,
+    help: str,
+    dest: str | None = None,
+) -> None:
+    """A flag that may be given several times, its values collected in a list (``--set P=V`` and kin)."""
+    extra = {} if dest is None else {"dest": dest}
+    p.add_argument(flag, action="append", default=[], metavar=metavar, help=help, **extra)

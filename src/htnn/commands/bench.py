@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from htnn.commands import add_repeated
+
 
 def _ints(text: str) -> list[int]:
     try:
@@ -55,20 +57,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="also time each stage of a frame (crops, network, maps, motion, CANN, fusion, move) and print "
         "the share of the frame spent outside the network",
     )
-    s.add_argument(
+    add_repeated(
+        s,
         "--set",
+        "PARAM=VALUE",
         dest="overrides",
-        action="append",
-        default=[],
-        metavar="PARAM=VALUE",
         help="tracker parameter for every timed tracker (`htnn params` lists them), repeatable",
     )
-    s.add_argument(
+    add_repeated(
+        s,
         "--variant",
+        "LABEL=NAME:P=V,...",
         dest="variants",
-        action="append",
-        default=[],
-        metavar="LABEL=NAME:P=V,...",
         help="a registry tracker under its own label with its own parameters (over --set), timed in the "
         "same interleaved run, repeatable: e.g. --variant steps=htnn_adaptive:adapt_steps=true",
     )

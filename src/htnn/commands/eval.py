@@ -7,6 +7,8 @@ import math
 import signal
 import sys
 
+from htnn.commands import add_repeated
+
 __all__ = [
     "register",
     "run",
@@ -134,14 +136,8 @@ def add_dataset_options(
 ) -> None:
     """The repeatable ``KEY=VALUE`` loader-option flag of the subcommands that open a benchmark; ``which``
     names the benchmark(s) it applies to in the help."""
-    p.add_argument(
-        flag,
-        dest=dest,
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help=f"loader option of {which} (e.g. subset=test for GOT-10k's test split), repeatable",
-    )
+    help = f"loader option of {which} (e.g. subset=test for GOT-10k's test split), repeatable"
+    add_repeated(p, flag, "KEY=VALUE", dest=dest, help=help)
 
 
 def cluster_address(args: argparse.Namespace) -> str | None:
@@ -176,12 +172,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         type=_csv_list,
         help="comma-separated tracker names, import paths 'mod:factory', or LABEL=mod:factory",
     )
-    p.add_argument(
+    add_repeated(
+        p,
         "--variant",
+        "LABEL=NAME:P=V,...",
         dest="variants",
-        action="append",
-        default=[],
-        metavar="LABEL=NAME:P=V,...",
         help="a registry tracker under its own label with its own parameters (over --set), repeatable: "
         "e.g. --variant steps=htnn_adaptive:adapt_steps=true runs beside --trackers htnn_adaptive",
     )
@@ -194,13 +189,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--sequences", type=_csv_list, default=None, help="comma-separated subset of sequences")
     add_backend_arguments(p)
-    p.add_argument(
-        "--set",
-        dest="params",
-        action="append",
-        default=[],
-        metavar="PARAM=VALUE",
-        help="tracker parameter (int/float/bool/str), repeatable",
+    add_repeated(
+        p, "--set", "PARAM=VALUE", dest="params", help="tracker parameter (int/float/bool/str), repeatable"
     )
     add_dataset_options(p, "the benchmark")
     p.add_argument("--stride", type=int, default=1, help="use every K-th frame (frame-rate subsampling)")

@@ -8,6 +8,7 @@ import sys
 import time
 from pathlib import Path
 
+from htnn.commands import add_repeated
 from htnn.commands.eval import add_backend_arguments, add_dataset_options, cluster_address, finite_float
 
 __all__ = ["register", "run", "build_context", "build_options"]
@@ -53,24 +54,18 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--stride", type=int, default=1, help="frame subsampling of the reported runs")
     add_dataset_options(g, "every benchmark")
-    g.add_argument(
-        "--set",
-        dest="params",
-        action="append",
-        default=[],
-        metavar="PARAM=VALUE",
-        help="parameter of every HTNN-family tracker (repeatable)",
+    add_repeated(
+        g, "--set", "PARAM=VALUE", dest="params", help="parameter of every HTNN-family tracker (repeatable)"
     )
     add_backend_arguments(g)
     g.add_argument(
         "--seed", type=int, default=0, help="random seed of each tracked sequence (part of the cache key)"
     )
     g.add_argument("--cache", default=None, help="result cache folder (default OUT/cache)")
-    g.add_argument(
+    add_repeated(
+        g,
         "--import-results",
-        action="append",
-        default=[],
-        metavar="DIR",
+        "DIR",
         help="'htnn eval' results folder (OUT/results) to import matching runs from (copied)",
     )
     g.add_argument(
@@ -111,13 +106,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     e.add_argument(
         "--params", dest="sweep", type=_csv, default=None, help="sensitivity parameters (default all 8)"
     )
-    e.add_argument(
-        "--grid",
-        action="append",
-        default=[],
-        metavar="PARAM=V1,V2,..|LO:HI:N",
-        help="grid of a swept / tuned parameter (repeatable)",
-    )
+    add_repeated(e, "--grid", "PARAM=V1,V2,..|LO:HI:N", help="grid of a swept / tuned parameter (repeatable)")
     e.add_argument("--sens-sequences", type=_csv, default=None, help="sequences of the sensitivity sweeps")
     e.add_argument(
         "--sens-stride", type=int, default=None, help="frame subsampling of the sensitivity sweeps"
@@ -136,12 +125,11 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="grid: every combination of the --grid values; optuna: --trials draws in the --range bounds",
     )
     e.add_argument("--trials", type=int, default=20, help="Optuna trials")
-    e.add_argument(
+    add_repeated(
+        e,
         "--range",
+        "PARAM=LO:HI[:log]",
         dest="ranges",
-        action="append",
-        default=[],
-        metavar="PARAM=LO:HI[:log]",
         help="Optuna search bounds of a tuned parameter (':log' for a log scale), repeatable",
     )
     e.add_argument(

@@ -20,6 +20,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from htnn.commands import add_repeated
+
 if TYPE_CHECKING:
     import numpy as np
 
@@ -91,12 +93,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "has H.264, else written as .webm beside it)",
     )
     p.add_argument("--max-frames", type=_positive_int, default=None, help="track at most this many frames")
-    p.add_argument(
+    add_repeated(
+        p,
         "--set",
+        "PARAM=VALUE",
         dest="overrides",
-        action="append",
-        default=[],
-        metavar="PARAM=VALUE",
         help="tracker parameter, e.g. --set lambda=0.9 --set tau_c=0.7 (repeatable; htnn params lists them)",
     )
     p.set_defaults(func=run)
