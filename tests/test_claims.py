@@ -14,8 +14,9 @@ import pytest
 from htnn.evaluation.compare import group_difference, paired_difference
 from htnn.evaluation.specs import DatasetSpec
 from htnn.evaluation.testing import FakeDataset, make_fake_otb, write_fake_sequence
+from htnn.experiments.cache import ResultCache, Selection
 from htnn.experiments.claims import Bootstrap, build_claims, claims_table, narrow_claims
-from htnn.experiments.common import ExperimentContext, ResultCache, Selection
+from htnn.experiments.common import ExperimentContext
 from htnn.experiments.fakes import (
     COUNTER_ENV,
     DELAY_ENV,

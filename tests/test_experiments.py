@@ -12,7 +12,8 @@ import pytest
 from htnn.evaluation.runner import DatasetSpec, TrackerSpec
 from htnn.evaluation.testing import make_fake_otb, write_fake_sequence
 from htnn.experiments.ablation import ablation_table, relative_change, run_ablation, weighted_overall
-from htnn.experiments.common import ExperimentContext, ResultCache, Selection, canonical_params
+from htnn.experiments.cache import ResultCache, Selection
+from htnn.experiments.common import ExperimentContext, canonical_params
 from htnn.experiments.continuity import linear_fit, run_continuity
 from htnn.experiments.drift import run_drift
 from htnn.experiments.fakes import COUNTER_ENV, FAKE_FACTORIES, count_inits

@@ -19,8 +19,10 @@ from htnn.evaluation.drift import DRIFT_THRESHOLDS
 from htnn.evaluation.specs import DatasetSpec, TrackerSpec
 from htnn.evaluation.store import config_hash, tracker_config
 from htnn.evaluation.testing import make_fake_otb
-from htnn.experiments.common import TERMINAL_WIDTH, ExperimentContext, ResultCache, Selection, Table
+from htnn.experiments.cache import ResultCache, Selection
+from htnn.experiments.common import ExperimentContext
 from htnn.experiments.fakes import FAKE_FACTORIES
+from htnn.experiments.tables import TERMINAL_WIDTH, Table
 
 LOADER = "htnn.evaluation.testing:load_fake_dataset"
 GENERATED_MANIFEST = {

@@ -109,7 +109,7 @@ def closing_summary(results: list[ExperimentResult], notes: list[str]) -> str:
     wrapped to the same width."""
     import textwrap
 
-    from htnn.experiments.common import TERMINAL_WIDTH
+    from htnn.experiments.tables import TERMINAL_WIDTH
 
     parts = [table for result in results for table in result.printed]
     parts += [
@@ -135,7 +135,8 @@ def run_demo(
     from htnn.datasets.registry import load_dataset
     from htnn.evaluation.specs import DatasetSpec
     from htnn.experiments.ablation import NANOTRACK_ABLATION_ROLES, run_ablation
-    from htnn.experiments.common import ExperimentContext, ResultCache, Selection
+    from htnn.experiments.cache import ResultCache, Selection
+    from htnn.experiments.common import ExperimentContext
     from htnn.experiments.drift import run_drift
     from htnn.experiments.overall import OVERALL_ROLES, run_overall
 

@@ -183,7 +183,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def _selections(args: argparse.Namespace) -> list:
     from htnn.evaluation.specs import DatasetSpec, parse_assignments
-    from htnn.experiments.common import Selection
+    from htnn.experiments.cache import Selection
 
     roots = args.root
     if len(roots) not in (1, len(args.dataset)):
@@ -210,7 +210,8 @@ def _selections(args: argparse.Namespace) -> list:
 def build_context(args: argparse.Namespace, argv: list[str] | None = None):
     """The :class:`ExperimentContext` of parsed arguments."""
     from htnn.evaluation.specs import parse_assignments
-    from htnn.experiments.common import ExperimentContext, ResultCache
+    from htnn.experiments.cache import ResultCache
+    from htnn.experiments.common import ExperimentContext
 
     if args.workers < 1 or args.stride < 1 or args.batch < 1:
         raise ValueError("--workers, --stride and --batch must be >= 1")
@@ -254,7 +255,7 @@ def build_options(args: argparse.Namespace, ctx) -> object:
     import dataclasses
 
     from htnn.evaluation.specs import DatasetSpec, parse_assignments
-    from htnn.experiments.common import Selection
+    from htnn.experiments.cache import Selection
     from htnn.experiments.report import AllOptions
     from htnn.experiments.sensitivity import parse_grids
     from htnn.experiments.tune import parse_ranges

@@ -5,6 +5,7 @@ a shared result cache, the output folder) and writes its tables (Markdown, CSV, 
 ``config.json`` under ``OUT/<experiment>/``; ``all`` runs them in turn and writes ``OUT/report.md``.
 """
 
-from htnn.experiments.common import ExperimentContext, ExperimentResult, ResultCache, Selection
+from htnn.experiments.cache import ResultCache, Selection
+from htnn.experiments.common import ExperimentContext, ExperimentResult
 
 __all__ = ["ExperimentContext", "ExperimentResult", "ResultCache", "Selection"]

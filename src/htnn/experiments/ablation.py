@@ -4,18 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from htnn.experiments.common import (
-    LABELS,
-    ExperimentContext,
-    ExperimentResult,
-    Table,
-    fmt,
-    mean_metric,
-    run_roles,
-    write_config,
-    write_json,
-    write_table,
-)
+from htnn.experiments.common import LABELS, ExperimentContext, ExperimentResult, mean_metric, run_roles
+from htnn.experiments.tables import Table, fmt, write_config, write_json, write_table
 
 __all__ = [
     "ABLATION_ROLES",

@@ -40,8 +40,9 @@ from htnn.evaluation.compare import (
     group_difference,
     paired_difference,
 )
-from htnn.experiments.common import LABELS, ExperimentResult, Table, write_json
+from htnn.experiments.common import LABELS, ExperimentResult
 from htnn.experiments.paired import ALL, DIFFERENCE_METRICS, NATIVE_RATE, DifferenceMetric
+from htnn.experiments.tables import Table, write_json
 from htnn.experiments.verdicts import AGREES, DISAGREES, NOT_RUN, unresolved, verdict
 from htnn.files import atomic_write_text
 

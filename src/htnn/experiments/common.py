@@ -1,13 +1,8 @@
-"""Shared machinery of the paper's Results experiments: context, result cache, tables, figures.
+"""What every Results experiment shares: the paper's roles and labels, the experiment context and result.
 
-The result cache (``CACHE/<hash>/``) is a folder of the result store's tracker directories
-(:class:`htnn.evaluation.store.TrackerResults`), one per *configuration hash*
-(:func:`htnn.evaluation.store.config_hash`: tracker name, factory, the registry tracker's settings with
-every default resolved, weights sha256, dataset name/options/stride, seed), so a cached run and an
-``htnn eval`` run of one configuration are the same files. Every experiment asks the cache for (tracker
-spec, dataset spec, sequences); only missing sequences are tracked, in one parallel batch, while the cache
-holds its folder's lock. Result directories of ``htnn eval`` runs (``OUT/results/<tracker>/``) whose
-``config.json`` hash matches are imported (copied) instead of re-tracked.
+An experiment asks the context for its trackers' specs (:meth:`ExperimentContext.spec`) and the result
+cache (:mod:`htnn.experiments.cache`) for their metrics; its tables go through
+:mod:`htnn.experiments.tables`.
 Parameters equal to the tracker's defaults are dropped (:func:`canonical_params`), so a sensitivity point at
 the default value *is* the default run: for factories with ``DEFAULTS`` this is what makes the hashes equal;
 registry trackers hash equal anyway through their resolved settings, and the drop keeps the recorded
@@ -17,50 +12,28 @@ parameters to the ones that differ.
 from __future__ import annotations
 
 import dataclasses
-import os
 import sys
-import textwrap
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from htnn.evaluation.backends import execute, progress_bar
 from htnn.evaluation.metrics import SequenceMetrics
-from htnn.evaluation.reports import csv_text, evaluate_tracker, mean_finite, pyplot, save_figure
-from htnn.evaluation.specs import DatasetSpec, TrackerSpec, WorkItem, import_object
-from htnn.evaluation.store import (
-    OutputLock,
-    TrackerResults,
-    config_hash,
-    index_by_hash,
-    json_text,
-    remove_stale_temporaries,
-    tracker_config,
-    tracker_record,
-    weights_sha256,
-)
-from htnn.files import atomic_write_text
+from htnn.evaluation.reports import mean_finite
+from htnn.evaluation.specs import TrackerSpec, import_object
+from htnn.experiments.cache import ResultCache, Selection
+from htnn.experiments.tables import Table
 
 __all__ = [
     "LABELS",
     "LATEX_LABELS",
     "HYBRID_ROLES",
     "NANOTRACK_ROLES",
-    "Selection",
     "ExperimentContext",
     "ExperimentResult",
-    "ResultCache",
     "canonical_params",
     "mean_metric",
-    "TERMINAL_WIDTH",
-    "Table",
-    "write_table",
-    "save_figure",
-    "pyplot",
-    "write_config",
+    "run_roles",
 ]
 
 #: Display names of the paper's methods (Markdown / CSV).
@@ -111,47 +84,6 @@ NANOTRACK_ROLES = (
 )
 
 
-@dataclass(frozen=True)
-class Selection:
-    """One benchmark of an experiment: the dataset spec and the sequences reported (None: all)."""
-
-    dataset: DatasetSpec
-    sequences: tuple[str, ...] | None = None
-
-    @property
-    def name(self) -> str:
-        """The dataset's name: the key of results, hashes and file names."""
-        return self.dataset.name
-
-    @property
-    def label(self) -> str:
-        """How tables, plot titles and notes name the benchmark (:attr:`DatasetSpec.display_name`)."""
-        return self.dataset.display_name
-
-    def names(self) -> list[str]:
-        """The selected sequence names (validated against the dataset)."""
-        return self.dataset.select(self.sequences)
-
-    def with_stride(self, stride: int) -> Selection:
-        return Selection(dataclasses.replace(self.dataset, stride=stride), self.sequences)
-
-    def with_phase(self, stride: int, offset: int, sequences: Iterable[str]) -> Selection:
-        """``sequences`` subsampled by ``stride`` from frame ``offset`` (one phase of the subsampling)."""
-        ds = dataclasses.replace(self.dataset, stride=stride, stride_offset=offset)
-        return Selection(ds, tuple(sequences))
-
-    def describe(self) -> dict[str, Any]:
-        d = self.dataset
-        return {
-            "name": d.name,
-            "root": str(d.root),
-            "options": d.options,
-            "stride": d.stride,
-            "loader": d.loader_path(),
-            "sequences": self.names(),
-        }
-
-
 def canonical_params(spec: TrackerSpec, defaults: dict[str, Any] | None = None) -> TrackerSpec:
     """``spec`` without the parameters that equal the tracker's defaults (so equal configs hash equal).
 
@@ -192,122 +124,6 @@ def _equal(a: Any, b: Any) -> bool:
     if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
         return float(a) == float(b)
     return a == b
-
-
-class ResultCache:
-    """Per-sequence tracking results keyed by the configuration hash (module docstring)."""
-
-    def __init__(
-        self,
-        root: str | os.PathLike,
-        imports: Iterable[str | os.PathLike] = (),
-        seed: int = 0,
-        workers: int = 1,
-        backend: str = "local",
-        progress: bool = False,
-        address: str | None = None,
-        batch: int = 1,
-    ) -> None:
-        self.root = Path(root)
-        self.root.mkdir(parents=True, exist_ok=True)
-        self.imports = [Path(p) for p in imports]
-        self.seed = seed
-        self.workers = workers
-        self.backend = backend
-        self.address = address
-        self.batch = batch
-        self.progress = progress
-        self.tracked = 0  # sequences tracked by this cache object (tests, logs)
-        self.imported = 0
-        self._sha: dict[str, str | None] = {}
-        self._import_index: dict[str, TrackerResults] | None = None
-
-    # -------------------------------------------------------------------------------- keys
-    def _weights_sha(self, weights: str | None) -> str | None:
-        if weights is None:
-            return None
-        if weights not in self._sha:
-            self._sha[weights] = weights_sha256(weights)
-        return self._sha[weights]
-
-    def config(self, spec: TrackerSpec, dataset: DatasetSpec) -> tuple[dict, str]:
-        """The tracker configuration and its hash."""
-        cfg = tracker_config(spec, dataset, self.seed, self._weights_sha(spec.weights))
-        return cfg, config_hash(cfg)
-
-    def results(self, spec: TrackerSpec, dataset: DatasetSpec) -> TrackerResults:
-        """The tracker directory of ``spec`` on ``dataset``."""
-        return TrackerResults(self.root / self.config(spec, dataset)[1])
-
-    def directory(self, spec: TrackerSpec, dataset: DatasetSpec) -> Path:
-        return self.results(spec, dataset).directory
-
-    def describe(self, spec: TrackerSpec, dataset: DatasetSpec) -> dict[str, Any]:
-        cfg, digest = self.config(spec, dataset)
-        return tracker_record(spec, cfg, digest)
-
-    # -------------------------------------------------------------------------------- imports
-    def _try_import(self, digest: str, target: TrackerResults, seq: Any) -> bool:
-        if self._import_index is None:
-            self._import_index = index_by_hash(self.imports)
-        source = self._import_index.get(digest)
-        if source is None or not source.is_complete(seq.name, len(seq)):
-            return False
-        target.copy_sequence(source, seq.name)
-        self.imported += 1
-        return True
-
-    # -------------------------------------------------------------------------------- running
-    def ensure(self, requests: Iterable[tuple[TrackerSpec, Selection]]) -> int:
-        """Track every missing (spec, sequence) of ``requests`` in one batch; returns the number tracked.
-
-        Holds the cache folder's lock meanwhile: another process using the same cache is refused
-        (:class:`htnn.evaluation.store.OutputBusyError`) instead of writing the same files."""
-        with OutputLock(self.root):
-            items: list[WorkItem] = []
-            seen: set[tuple[str, str]] = set()
-            total = 0
-            prepared: set[str] = set()
-            for spec, sel in requests:
-                cfg, digest = self.config(spec, sel.dataset)
-                target = TrackerResults(self.root / digest)
-                if digest not in prepared:
-                    target.prepare(cfg, digest)
-                    remove_stale_temporaries([target.directory, target.directory / "times"])
-                    prepared.add(digest)
-                for name in sel.names():
-                    if (digest, name) in seen:
-                        continue
-                    seen.add((digest, name))
-                    total += 1
-                    seq = sel.dataset.sequence(name)
-                    if target.is_complete(name, len(seq)) or self._try_import(digest, target, seq):
-                        continue
-                    items.append(
-                        WorkItem(spec, sel.dataset, name, str(target.directory), self.seed, frames=len(seq))
-                    )
-            if items:
-                with progress_bar(total, total - len(items), "track", self.progress) as bar:
-                    try:
-                        execute(
-                            items, self.backend, self.workers, bar, address=self.address, batch=self.batch
-                        )
-                    except BaseException:  # the local workers are stopped: what they were writing is stale
-                        folders = [self.root / d for d in prepared]
-                        remove_stale_temporaries(folders + [f / "times" for f in folders])
-                        raise
-                self.tracked += len(items)
-        return len(items)
-
-    # -------------------------------------------------------------------------------- reading
-    def boxes(self, spec: TrackerSpec, sel: Selection, name: str) -> np.ndarray:
-        return self.results(spec, sel.dataset).load(name)[0]
-
-    def metrics(self, spec: TrackerSpec, sel: Selection) -> dict[str, SequenceMetrics]:
-        """Per-sequence metrics (tracks what is missing first)."""
-        self.ensure([(spec, sel)])
-        sequences = [sel.dataset.sequence(name) for name in sel.names()]
-        return evaluate_tracker(self.results(spec, sel.dataset), sequences, sel.dataset.skips_first_frame)
 
 
 def mean_metric(metrics: dict[str, SequenceMetrics] | Iterable[SequenceMetrics], key: str) -> float:
@@ -457,174 +273,6 @@ class ExperimentResult:
     notes: list[str] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict)
     printed: list[str] = field(default_factory=list)
-
-
-# ------------------------------------------------------------------------------------- tables
-
-#: Widest line a table printed to a terminal may have (wider tables go to the Markdown / CSV files).
-TERMINAL_WIDTH = 100
-#: Marks a best cell in plain text, where Markdown has bold.
-BEST_MARK = "*"
-
-
-@dataclass
-class Table:
-    """A table with display cells, for Markdown / CSV / LaTeX; ``bold`` marks (row, col) cells."""
-
-    header: list[str]
-    rows: list[list[str]]
-    bold: set[tuple[int, int]] = field(default_factory=set)
-    caption: str = ""
-    notes: list[str] = field(default_factory=list)
-    latex_header: list[str] | None = None
-    raw: list[list[Any]] | None = None  # numeric values for the CSV (defaults to the display cells)
-    raw_header: list[str] | None = None
-
-    def is_best(self, i: int, j: int) -> bool:
-        """Whether cell (row ``i``, column ``j``) is marked best (an empty or ``-`` cell never is)."""
-        return (i, j) in self.bold and self.rows[i][j] not in ("", "-")
-
-    def markdown(self) -> str:
-        def cell(i: int, j: int, v: str) -> str:
-            return f"**{v}**" if self.is_best(i, j) else v
-
-        lines = ["| " + " | ".join(self.header) + " |", "|" + "|".join("---" for _ in self.header) + "|"]
-        for i, row in enumerate(self.rows):
-            lines.append("| " + " | ".join(cell(i, j, v) for j, v in enumerate(row)) + " |")
-        text = "\n".join(lines) + "\n"
-        if self.caption:
-            text = f"{self.caption}\n\n{text}"
-        if self.notes:
-            text += "\n" + "\n".join(f"- {n}" for n in self.notes) + "\n"
-        return text
-
-    def text(self, width: int = TERMINAL_WIDTH) -> str:
-        """The table for a terminal: aligned columns, caption and notes wrapped, every line at most
-        ``width`` characters (unless one cell alone is wider). Best cells end in :data:`BEST_MARK`.
-
-        A table too wide for ``width`` is printed transposed (one line per column) when that fits, else in
-        blocks of columns that each repeat the first one; the full table is in the Markdown/CSV files."""
-        grid = [list(self.header)] + [
-            [f"{v}{BEST_MARK}" if self.is_best(i, j) else v for j, v in enumerate(row)]
-            for i, row in enumerate(self.rows)
-        ]
-        body = _aligned(grid, width)
-        if body is None:
-            body = _aligned([list(column) for column in zip(*grid, strict=True)], width)
-        if body is None:
-            body = _column_blocks(grid, width)
-        lines = textwrap.wrap(self.caption, width) if self.caption else []
-        lines += body
-        notes = list(self.notes)
-        if any(self.is_best(i, j) for i, j in self.bold if i < len(self.rows) and j < len(self.rows[i])):
-            notes.append(f"{BEST_MARK}: best (bold in the Markdown table)")
-        for note in notes:
-            lines += textwrap.wrap(f"- {note}", width, subsequent_indent="  ")
-        return "\n".join(lines) + "\n"
-
-    def csv(self) -> str:
-        return csv_text(self.raw_header or self.header, self.raw if self.raw is not None else self.rows)
-
-    def latex(self) -> str:
-        def esc(v: str) -> str:
-            return v.replace("%", r"\%").replace("_", r"\_").replace("^", r"\^{}")
-
-        head = self.latex_header or [esc(h) for h in self.header]
-        out = [
-            r"\begin{tabular}{l" + "c" * (len(self.header) - 1) + "}",
-            r"\toprule",
-            " & ".join(head) + r" \\",
-        ]
-        out.append(r"\midrule")
-        for i, row in enumerate(self.rows):
-            cells = [rf"\textbf{{{esc(v)}}}" if self.is_best(i, j) else esc(v) for j, v in enumerate(row)]
-            out.append(" & ".join(cells) + r" \\")
-        out += [r"\bottomrule", r"\end{tabular}"]
-        if self.caption:
-            out = [r"% " + self.caption] + out
-        return "\n".join(out) + "\n"
-
-
-def _line_widths(grid: list[list[str]]) -> list[int]:
-    """The width of each column of ``grid`` (its longest cell)."""
-    return [max(len(row[j]) for row in grid) for j in range(len(grid[0]))]
-
-
-def _format_rows(grid: list[list[str]], columns: list[int]) -> list[str]:
-    """``grid``'s rows restricted to ``columns``: the first left-aligned, the others right-aligned."""
-    widths = _line_widths(grid)
-    return [
-        "  ".join(
-            row[j].ljust(widths[j]) if k == 0 else row[j].rjust(widths[j]) for k, j in enumerate(columns)
-        ).rstrip()
-        for row in grid
-    ]
-
-
-def _aligned(grid: list[list[str]], width: int) -> list[str] | None:
-    """Every row of ``grid`` as one aligned line, or None when a line would exceed ``width``."""
-    if not grid or not grid[0]:
-        return []
-    lines = _format_rows(grid, list(range(len(grid[0]))))
-    return lines if max(len(line) for line in lines) <= width else None
-
-
-def _column_blocks(grid: list[list[str]], width: int) -> list[str]:
-    """``grid`` in blocks of as many columns as fit ``width``, each block led by the first column and
-    the blocks separated by an empty line."""
-    widths = _line_widths(grid)
-    blocks: list[list[int]] = []
-    used = widths[0]
-    for j in range(1, len(widths)):
-        if blocks and used + 2 + widths[j] <= width:
-            blocks[-1].append(j)
-            used += 2 + widths[j]
-        else:
-            blocks.append([0, j])
-            used = widths[0] + 2 + widths[j]
-    lines: list[str] = []
-    for block in blocks:
-        lines += ([""] if lines else []) + _format_rows(grid, block)
-    return lines
-
-
-def write_table(out_dir: Path, stem: str, table: Table) -> str:
-    """Write ``stem.md``, ``stem.csv`` and ``stem.tex``; returns the Markdown."""
-    md = table.markdown()
-    atomic_write_text(out_dir / f"{stem}.md", md)
-    atomic_write_text(out_dir / f"{stem}.csv", table.csv())
-    atomic_write_text(out_dir / f"{stem}.tex", table.latex())
-    return md
-
-
-def write_config(out_dir: Path, cfg: dict[str, Any]) -> None:
-    atomic_write_text(out_dir / "config.json", json_text(cfg))
-
-
-def write_json(path: Path, obj: Any) -> None:
-    atomic_write_text(path, json_text(_clean(obj)))
-
-
-def _clean(obj: Any) -> Any:
-    """JSON-safe copy: non-finite floats -> None, numpy -> Python."""
-    if isinstance(obj, dict):
-        return {str(k): _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _clean(obj.tolist())
-    if isinstance(obj, np.generic):
-        obj = obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None
-    return obj
-
-
-def fmt(v: float, digits: int = 1, scale: float = 1.0) -> str:
-    """Display a number, ``-`` for NaN/None."""
-    if v is None or not np.isfinite(v):
-        return "-"
-    return f"{v * scale:.{digits}f}"
 
 
 def run_roles(

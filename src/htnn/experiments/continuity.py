@@ -4,19 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from htnn.experiments.common import (
-    ExperimentContext,
-    ExperimentResult,
-    Selection,
-    Table,
-    fmt,
-    mean_metric,
-    pyplot,
-    save_figure,
-    write_config,
-    write_json,
-    write_table,
-)
+from htnn.evaluation.reports import pyplot, save_figure
+from htnn.experiments.cache import Selection
+from htnn.experiments.common import ExperimentContext, ExperimentResult, mean_metric
+from htnn.experiments.tables import Table, fmt, write_config, write_json, write_table
 
 __all__ = ["CONTINUITY_ROLES", "linear_fit", "run_continuity"]
 

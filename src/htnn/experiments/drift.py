@@ -8,16 +8,9 @@ import numpy as np
 
 from htnn.evaluation.drift import DRIFT_THRESHOLDS, DriftCounts, DriftParams, analyze_drift, drift_counts
 from htnn.evaluation.metrics import absent_mask
-from htnn.experiments.common import (
-    LABELS,
-    ExperimentContext,
-    ExperimentResult,
-    Table,
-    save_figure,
-    write_config,
-    write_json,
-    write_table,
-)
+from htnn.evaluation.reports import save_figure
+from htnn.experiments.common import LABELS, ExperimentContext, ExperimentResult
+from htnn.experiments.tables import Table, write_config, write_json, write_table
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -8,21 +8,16 @@ from collections.abc import Callable
 import numpy as np
 
 from htnn.evaluation.metrics import PRECISION_THRESHOLD
+from htnn.evaluation.reports import pyplot, save_figure
 from htnn.experiments.common import (
     LABELS,
     LATEX_LABELS,
     ExperimentContext,
     ExperimentResult,
-    Table,
-    fmt,
     mean_metric,
-    pyplot,
     run_roles,
-    save_figure,
-    write_config,
-    write_json,
-    write_table,
 )
+from htnn.experiments.tables import Table, fmt, write_config, write_json, write_table
 from htnn.files import atomic_write_text
 
 __all__ = [

@@ -33,18 +33,10 @@ from htnn.evaluation.compare import PairedDifference, differences_by_group
 from htnn.evaluation.metrics import SequenceMetrics
 from htnn.evaluation.reports import mean_finite
 from htnn.experiments.ablation import ABLATION_ROLES, NANOTRACK_ABLATION_ROLES
-from htnn.experiments.common import (
-    LABELS,
-    NANOTRACK_ROLES,
-    ExperimentContext,
-    ExperimentResult,
-    Selection,
-    Table,
-    write_config,
-    write_json,
-    write_table,
-)
+from htnn.experiments.cache import Selection
+from htnn.experiments.common import LABELS, NANOTRACK_ROLES, ExperimentContext, ExperimentResult
 from htnn.experiments.overall import OVERALL_ROLES
+from htnn.experiments.tables import Table, write_config, write_json, write_table
 from htnn.experiments.verdicts import AGREES, DISAGREES, verdict
 
 __all__ = [

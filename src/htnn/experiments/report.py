@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from htnn.experiments.cache import Selection
 from htnn.experiments.claims import (
     Bootstrap,
     Claim,
@@ -22,8 +23,9 @@ from htnn.experiments.claims import (
     verdict_counts,
     write_claims,
 )
-from htnn.experiments.common import ExperimentContext, ExperimentResult, Selection, write_json
+from htnn.experiments.common import ExperimentContext, ExperimentResult
 from htnn.experiments.provenance import cpu_description, parameters_statement, provenance_lines
+from htnn.experiments.tables import write_json
 from htnn.files import atomic_write_text
 
 __all__ = ["EXPERIMENTS", "AllOptions", "run_experiment", "run_all", "write_report"]

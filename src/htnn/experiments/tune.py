@@ -8,18 +8,10 @@ from typing import Any
 
 import numpy as np
 
-from htnn.experiments.common import (
-    ExperimentContext,
-    ExperimentResult,
-    Selection,
-    Table,
-    fmt,
-    mean_metric,
-    write_config,
-    write_json,
-    write_table,
-)
+from htnn.experiments.cache import Selection
+from htnn.experiments.common import ExperimentContext, ExperimentResult, mean_metric
 from htnn.experiments.sensitivity import FULL_GRIDS, QUICK_GRIDS
+from htnn.experiments.tables import Table, fmt, write_config, write_json, write_table
 
 __all__ = ["SplitOverlapError", "check_disjoint", "parse_ranges", "run_tune", "OBJECTIVES"]
 

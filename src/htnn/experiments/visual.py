@@ -17,16 +17,10 @@ from typing import Any
 import numpy as np
 
 from htnn.evaluation.metrics import centers, iou
-from htnn.experiments.common import (
-    LABELS,
-    ExperimentContext,
-    ExperimentResult,
-    Selection,
-    pyplot,
-    save_figure,
-    write_config,
-    write_json,
-)
+from htnn.evaluation.reports import pyplot, save_figure
+from htnn.experiments.cache import Selection
+from htnn.experiments.common import LABELS, ExperimentContext, ExperimentResult
+from htnn.experiments.tables import write_config, write_json
 from htnn.files import atomic_write
 
 __all__ = ["best_window", "choose_intervals", "record_run", "recorded_run", "run_visual"]
