@@ -6,18 +6,24 @@ boxes once at a trusted commit, then check the working tree against them. Boxes 
 
     python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2] [--max-frames N]
     python tools/reference_boxes.py check --reference boxes.npz [--workers 2]
+    python tools/reference_boxes.py compare --before RESULTS --after RESULTS [--trackers ...]
 
 The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
 of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
 ``precision=fp32``. ``--max-frames N`` records the first N frames of every track (a check then tracks
 the same prefixes). ``tools/reference_boxes_fp32_first40.npz`` is such a recording: the five default
-trackers, the first 40 frames of all 30 tracks. Exit status 0 when every box is identical, 1 otherwise,
-2 on a usage error.
+trackers, the first 40 frames of all 30 tracks.
+
+``compare`` reads full-length runs that are already on disk instead: two folders of result-store tracker
+directories (``htnn eval``'s ``OUT/results`` or an experiment cache), each holding, for every tracker, the
+stride-1 fp32 run with no parameter but ``precision`` given; the box files (``%.3f``) are compared byte
+for byte. Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -82,6 +88,50 @@ def _run(trackers: list[str], workers: int, lengths: dict[str, int] | None = Non
     return out
 
 
+def _default_runs(folder: Path) -> dict[str, Path]:
+    """Tracker name -> its stride-1 fp32 run with default parameters, among the tracker directories of
+    ``folder`` (their ``config.json``)."""
+    runs: dict[str, Path] = {}
+    for cfg_file in sorted(folder.glob("*/config.json")):
+        cfg = json.loads(cfg_file.read_text())
+        dataset = cfg.get("dataset", {})
+        ann = ((cfg.get("resolved") or {}).get("config") or {}).get("ann") or {}
+        given = set(cfg.get("params_given") or {})
+        if dataset.get("stride") == 1 and not dataset.get("stride_offset") and ann.get("precision") == "fp32":
+            if given <= {"precision"}:
+                runs.setdefault(cfg["tracker"]["name"], cfg_file.parent)
+    return runs
+
+
+def _compare(before: Path, after: Path, trackers: list[str]) -> int:
+    runs_before, runs_after = _default_runs(before), _default_runs(after)
+    differ = total = 0
+    for tracker in trackers:
+        if tracker not in runs_before or tracker not in runs_after:
+            where = before if tracker not in runs_before else after
+            print(f"MISSING  {tracker}: no stride-1 fp32 default run in {where}")
+            differ += 1
+            continue
+        box_files = sorted(runs_before[tracker].glob("*.txt"))
+        if not box_files:
+            print(f"MISSING  {tracker}: no box files in {runs_before[tracker]}")
+            differ += 1
+        for box_file in box_files:
+            total += 1
+            other = runs_after[tracker] / box_file.name
+            if not other.is_file():
+                print(f"MISSING  {tracker}/{box_file.stem} in {runs_after[tracker]}")
+                differ += 1
+            elif other.read_bytes() != box_file.read_bytes():
+                a, b = box_file.read_text().splitlines(), other.read_text().splitlines()
+                pairs = enumerate(zip(a, b, strict=False))
+                first = next((i for i, (x, y) in pairs if x != y), min(len(a), len(b)))
+                print(f"DIFFERS  {tracker}/{box_file.stem}: first at frame {first}")
+                differ += 1
+    print(f"{total - differ} of {total} box tracks identical")
+    return 0 if differ == 0 and total > 0 else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -95,7 +145,18 @@ def main(argv: list[str] | None = None) -> int:
     chk.add_argument("--reference", type=Path, required=True, help="an .npz file written by record")
     for p in (rec, chk):
         p.add_argument("--workers", type=int, default=2, help="processes, one torch thread each")
+    cmp = sub.add_parser("compare", help="compare two full-length runs already on disk")
+    cmp.add_argument("--before", type=Path, required=True, help="results of the trusted commit")
+    cmp.add_argument("--after", type=Path, required=True, help="results of the code under check")
+    cmp.add_argument("--trackers", nargs="+", default=list(DEFAULT_TRACKERS), help="registry tracker names")
     args = parser.parse_args(argv)
+
+    if args.command == "compare":
+        for folder in (args.before, args.after):
+            if not folder.is_dir():
+                print(f"reference_boxes: no such folder: {folder}", file=sys.stderr)
+                return 2
+        return _compare(args.before, args.after, args.trackers)
 
     if args.command == "record":
         if args.max_frames is not None and args.max_frames < 2:
