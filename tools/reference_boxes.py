@@ -111,11 +111,13 @@ def _compare(before: Path, after: Path, trackers: list[str]) -> int:
             where = before if tracker not in runs_before else after
             print(f"MISSING  {tracker}: no stride-1 fp32 default run in {where}")
             differ += 1
+            total += 1
             continue
         box_files = sorted(runs_before[tracker].glob("*.txt"))
         if not box_files:
             print(f"MISSING  {tracker}: no box files in {runs_before[tracker]}")
             differ += 1
+            total += 1
         for box_file in box_files:
             total += 1
             other = runs_after[tracker] / box_file.name
@@ -128,7 +130,7 @@ def _compare(before: Path, after: Path, trackers: list[str]) -> int:
                 first = next((i for i, (x, y) in pairs if x != y), min(len(a), len(b)))
                 print(f"DIFFERS  {tracker}/{box_file.stem}: first at frame {first}")
                 differ += 1
-    print(f"{total - differ} of {total} box tracks identical")
+    print(f"{total - differ} of {total} box tracks identical" if total else "no box tracks to compare")
     return 0 if differ == 0 and total > 0 else 1
 
 
