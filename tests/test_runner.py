@@ -446,3 +446,19 @@ def test_variants_run_a_registry_tracker_under_their_own_label(data, tmp_path, c
     ):
         assert main(base + ["--force", *bad]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_no_progress_logs_plain_lines_with_an_estimate_and_stays_quiet_on_short_runs(capsys):
+    from htnn.evaluation.backends import LogProgress, progress_bar
+
+    with LogProgress(10, 2, "eval dev", interval=0.0) as bar:
+        bar.update(3)
+        bar.set_postfix_str("htnn/Bird1")
+        bar.update(5)
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("eval dev: 5/10 sequences, 0 s, about ") and lines[0].endswith(" left")
+    assert lines[1] == "eval dev: 10/10 sequences, 0 s" and lines[-1] == lines[1]
+    with progress_bar(4, 0, "eval dev", enabled=False) as quiet:  # a minute between lines by default
+        for _ in range(4):
+            quiet.update(1)
+    assert capsys.readouterr().err == ""

@@ -14,7 +14,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="tracking processes (default 2)")
     p.add_argument("--sequences", type=int, default=None, help="fewer generated sequences (quick check)")
     p.add_argument("--frames", type=int, default=None, help="frames per generated sequence (quick check)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars (logs, CI)")
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="log lines instead of progress bars (logs, CI): one a minute at most",
+    )
     p.set_defaults(func=run)
 
 

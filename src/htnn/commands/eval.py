@@ -230,7 +230,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="score frame 0 too (the given initial box), also on GOT-10k",
     )
     p.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--no-progress", action="store_true", help="log lines instead of a progress bar: one a minute at most"
+    )
     p.set_defaults(func=run)
 
 

@@ -74,7 +74,11 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="table rows per source benchmark of the sequences (e.g. the mixed dev set)",
     )
     g.add_argument("--quick", action="store_true", help="small grids (3 values per parameter), strides 1,3")
-    g.add_argument("--no-progress", action="store_true", help="no progress bars (logs, CI)")
+    g.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="log lines instead of progress bars (logs, CI): one a minute at most",
+    )
     g.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
     g.add_argument("--factory", action="append", default=[], metavar="ROLE=mod:func", help=argparse.SUPPRESS)
     e = p.add_argument_group("experiment options")
