@@ -133,8 +133,12 @@ def run_unit(unit: list[WorkItem]) -> list[dict[str, Any]]:
 
     built = [_load_and_build(item) for item in unit]
     lockstep = batched_network([tracker for _, tracker in built])
-    if lockstep is None:  # no shared SiamFC network to batch: one after another
-        return [run_item(item) for item in unit]
+    if lockstep is None:  # no shared SiamFC network to batch: one after another, as run_item would
+        done = []
+        for item, (seq, tracker) in zip(unit, built, strict=True):
+            _seed_everything(item.seed)
+            done.append(_track_and_save(item, seq, tracker))
+        return done
     records: list[dict[str, Any] | None] = [None] * len(unit)
     errors: list[BaseException] = []
 
