@@ -171,3 +171,17 @@ def test_lockstep_boxes_equal_one_at_a_time_on_real_sequences(tmp_path, original
     files = _result_files(tmp_path / "one")
     assert len(files) == 9
     assert _result_files(tmp_path / "batched") == files
+
+
+def test_experiment_cache_tracks_in_lock_step_with_the_same_boxes(tmp_path):
+    from htnn.experiments.cache import ResultCache, Selection
+
+    data = tmp_path / "data"
+    _fake_sequences(data)
+    dataset = DatasetSpec("fake", str(data), {}, 2, LOADER)
+    spec = TrackerSpec("htnn", params={"precision": "fp32"})
+    run_evaluation(dataset, [spec], tmp_path / "one", progress=False, plots=False)
+    cache = ResultCache(tmp_path / "cache", batch=4)
+    assert cache.ensure([(spec, Selection(dataset))]) == 4
+    cached = {p.name: p.read_bytes() for p in cache.results(spec, dataset).directory.glob("*.txt")}
+    assert cached == {p.name: p.read_bytes() for p in (tmp_path / "one" / "results" / "htnn").glob("*.txt")}
