@@ -329,8 +329,8 @@ def run(args: argparse.Namespace) -> int:
                 res = run_experiment(args.experiment, ctx, opt)
                 for t in res.printed:
                     print(t)
-                if res.data.get("printed"):
-                    print(res.data["printed"])
+                if res.summary:
+                    print(res.summary)
                 for n in res.notes:
                     print(f"- {n}")
                 for f in res.figures:

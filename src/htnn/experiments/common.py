@@ -262,7 +262,10 @@ class ExperimentResult:
     """What an experiment wrote: its folder, Markdown tables, figures (paths) and notes for the report.
 
     ``printed`` holds the tables as a terminal shows them (:meth:`Table.text`: at most
-    :data:`TERMINAL_WIDTH` characters a line); the Markdown of ``tables`` may be wider and goes to files.
+    :data:`~htnn.experiments.tables.TERMINAL_WIDTH` characters a line); the Markdown of ``tables`` may be
+    wider and goes to files.
+    ``summary`` is the short text ``experiment all`` prints after the experiment (the paired differences'
+    narrow table), empty for the others.
     """
 
     name: str
@@ -273,6 +276,7 @@ class ExperimentResult:
     notes: list[str] = field(default_factory=list)
     data: dict[str, Any] = field(default_factory=dict)
     printed: list[str] = field(default_factory=list)
+    summary: str = ""
 
 
 def run_roles(

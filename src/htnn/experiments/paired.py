@@ -570,7 +570,6 @@ def run_paired(
         "skipped": tracked.skipped,
         **settings,
         "rows": rows,
-        "printed": printed,
     }
     write_json(out / "paired.json", {**data, "rows": [r.as_dict() for r in rows]})
     runs = [
@@ -581,7 +580,9 @@ def run_paired(
     ]
     write_config(out, {**ctx.base_config("paired", runs), "strides": list(tracked.values), **settings})
     notes = list(tracked.skipped.values())
-    return ExperimentResult("paired", "Paired differences with intervals", out, tables, [], notes, data)
+    return ExperimentResult(
+        "paired", "Paired differences with intervals", out, tables, [], notes, data, summary=printed or ""
+    )
 
 
 def _split(groups: Mapping[str, list[str]], kind: str) -> list[str]:

@@ -156,8 +156,8 @@ def run_all(ctx: ExperimentContext, opt: AllOptions, log: Any = print) -> list[E
         log(f"[{name}] {timings[name]:.1f} s, {ctx.cache.tracked - before} sequence runs tracked")
         for n in res.notes:
             log(f"[{name}] {n}")
-        if res.data.get("printed"):
-            log(res.data["printed"])
+        if res.summary:
+            log(res.summary)
         results.append(res)
     boot = Bootstrap(opt.confidence, opt.resamples, ctx.cache.seed)
     claims = build_claims({r.name: r for r in results}, opt.strides, boot)
