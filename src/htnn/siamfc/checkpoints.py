@@ -9,6 +9,7 @@ of the CANN's drive) and is read automatically when present. Which file runs whe
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -18,7 +19,7 @@ from typing import Any
 import torch
 
 from htnn.siamfc.head import SiamFCHead
-from htnn.siamfc.network import SiamNet
+from htnn.siamfc.network import SiamNet, resolve_precision
 
 __all__ = [
     "CheckpointError",
@@ -150,27 +151,22 @@ def load_siamfc(
     return net
 
 
-#: SiamFC networks this process has loaded, by (file, its size and mtime, head, arithmetic): an evaluation
-#: builds one tracker per sequence, and an int8 network costs seconds of calibration to build.
-_SHARED_NETWORKS: dict[tuple[object, ...], SiamNet] = {}
-_SHARED_NETWORKS_KEPT = 4
-
-
 def shared_siamfc(
     path: str | Path, out_scale: float | None = None, out_bias: float | None = None, precision: str = "auto"
 ) -> SiamNet:
     """:func:`load_siamfc` prepared for ``precision``, loaded once per process and shared by the trackers
-    built from it (inference never changes a network; a changed file on disk is loaded anew)."""
-    from htnn.siamfc.network import resolve_precision
+    built from it (inference never changes a network; a changed file on disk is loaded anew).
 
+    An evaluation builds one tracker per sequence, and an int8 network costs seconds of calibration."""
     p = Path(path)
-    stat = p.stat()
-    precision = resolve_precision(precision)
-    key = (str(p.resolve()), stat.st_size, stat.st_mtime_ns, out_scale, out_bias, precision)
-    net = _SHARED_NETWORKS.get(key)
-    if net is None:
-        net = load_siamfc(p, out_scale=out_scale, out_bias=out_bias).prepare_inference(precision)
-        if len(_SHARED_NETWORKS) >= _SHARED_NETWORKS_KEPT:
-            _SHARED_NETWORKS.pop(next(iter(_SHARED_NETWORKS)))
-        _SHARED_NETWORKS[key] = net
-    return net
+    stat = p.stat()  # size and mtime in the key: a file rewritten in place is a new network
+    return _shared_network(
+        str(p.resolve()), stat.st_size, stat.st_mtime_ns, out_scale, out_bias, resolve_precision(precision)
+    )
+
+
+@functools.lru_cache(maxsize=4)
+def _shared_network(
+    path: str, size: int, mtime_ns: int, out_scale: float | None, out_bias: float | None, precision: str
+) -> SiamNet:
+    return load_siamfc(path, out_scale=out_scale, out_bias=out_bias).prepare_inference(precision)
