@@ -6,7 +6,7 @@ boxes once at a trusted commit, then check the working tree against them. Boxes 
 
     python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2] [--max-frames N]
     python tools/reference_boxes.py check --reference boxes.npz [--workers 2]
-    python tools/reference_boxes.py compare --before RESULTS --after RESULTS [--trackers ...]
+    python tools/reference_boxes.py compare --before RESULTS --after RESULTS [RESULTS ...] [--trackers ...]
 
 The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
 of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
@@ -14,10 +14,12 @@ of a two-target OTB sequence as its own entry; weights are the original SiamFC n
 the same prefixes). ``tools/reference_boxes_fp32_first40.npz`` is such a recording: the five default
 trackers, the first 40 frames of all 30 tracks.
 
-``compare`` reads full-length runs that are already on disk instead: two folders of result-store tracker
+``compare`` reads full-length runs that are already on disk instead: folders of result-store tracker
 directories (``htnn eval``'s ``OUT/results`` or an experiment cache), each holding, for every tracker, the
-stride-1 fp32 run with no parameter but ``precision`` given; the box files (``%.3f``) are compared byte
-for byte. Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
+stride-1 fp32 run with no parameter but ``precision`` given; every box file (``%.3f``) of ``--before`` is
+compared byte for byte with the same sequence's file in the first ``--after`` folder that has it (several
+folders: for example an experiment cache and an ``htnn eval`` run of sequences outside its dataset).
+Exit status 0 when every box is identical, 1 otherwise, 2 on a usage error.
 """
 
 from __future__ import annotations
@@ -95,7 +97,8 @@ def _default_runs(folder: Path) -> dict[str, Path]:
     for cfg_file in sorted(folder.glob("*/config.json")):
         cfg = json.loads(cfg_file.read_text())
         dataset = cfg.get("dataset", {})
-        ann = ((cfg.get("resolved") or {}).get("config") or {}).get("ann") or {}
+        config = (cfg.get("resolved") or {}).get("config") or {}
+        ann = config.get("ann") or config.get("siamfc") or {}  # "siamfc" in configs of older commits
         given = set(cfg.get("params_given") or {})
         if dataset.get("stride") == 1 and not dataset.get("stride_offset") and ann.get("precision") == "fp32":
             if given <= {"precision"}:
@@ -103,12 +106,16 @@ def _default_runs(folder: Path) -> dict[str, Path]:
     return runs
 
 
-def _compare(before: Path, after: Path, trackers: list[str]) -> int:
-    runs_before, runs_after = _default_runs(before), _default_runs(after)
+def _compare(before: Path, after: list[Path], trackers: list[str]) -> int:
+    runs_before = _default_runs(before)
+    runs_after: dict[str, list[Path]] = {}
+    for folder in after:
+        for name, run in _default_runs(folder).items():
+            runs_after.setdefault(name, []).append(run)
     differ = total = 0
     for tracker in trackers:
         if tracker not in runs_before or tracker not in runs_after:
-            where = before if tracker not in runs_before else after
+            where = before if tracker not in runs_before else " ".join(map(str, after))
             print(f"MISSING  {tracker}: no stride-1 fp32 default run in {where}")
             differ += 1
             total += 1
@@ -120,9 +127,10 @@ def _compare(before: Path, after: Path, trackers: list[str]) -> int:
             total += 1
         for box_file in box_files:
             total += 1
-            other = runs_after[tracker] / box_file.name
-            if not other.is_file():
-                print(f"MISSING  {tracker}/{box_file.stem} in {runs_after[tracker]}")
+            holding = (run / box_file.name for run in runs_after[tracker])
+            other = next((f for f in holding if f.is_file()), None)
+            if other is None:
+                print(f"MISSING  {tracker}/{box_file.stem} in {' '.join(map(str, runs_after[tracker]))}")
                 differ += 1
             elif other.read_bytes() != box_file.read_bytes():
                 a, b = box_file.read_text().splitlines(), other.read_text().splitlines()
@@ -149,12 +157,12 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--workers", type=int, default=2, help="processes, one torch thread each")
     cmp = sub.add_parser("compare", help="compare two full-length runs already on disk")
     cmp.add_argument("--before", type=Path, required=True, help="results of the trusted commit")
-    cmp.add_argument("--after", type=Path, required=True, help="results of the code under check")
+    cmp.add_argument("--after", type=Path, nargs="+", required=True, help="results of the code under check")
     cmp.add_argument("--trackers", nargs="+", default=list(DEFAULT_TRACKERS), help="registry tracker names")
     args = parser.parse_args(argv)
 
     if args.command == "compare":
-        for folder in (args.before, args.after):
+        for folder in (args.before, *args.after):
             if not folder.is_dir():
                 print(f"reference_boxes: no such folder: {folder}", file=sys.stderr)
                 return 2
