@@ -214,6 +214,32 @@ def test_factory_defaults_to_the_bundled_head_and_warns_on_a_foreign_siamfc(
         build_tracker("hstnn", weights=siamfc_file, head=head)
 
 
+def test_the_report_names_the_heads_network_and_flags_a_mismatch(siamfc_file: Path, tmp_path: Path) -> None:
+    from htnn.experiments.cache import ResultCache
+    from htnn.experiments.common import ExperimentContext
+    from htnn.experiments.provenance import checkpoint_lines
+
+    other = tmp_path / "other.pth"
+    torch.save(SiamNet().state_dict(), other)
+    own = save_hstnn_head(HSTNNHead(), tmp_path / "own.pth", siamfc_file)
+    foreign = save_hstnn_head(HSTNNHead(), tmp_path / "foreign.pth", other)
+
+    def lines(head: Path | None) -> str:
+        ctx = ExperimentContext(
+            [],
+            tmp_path,
+            ResultCache(tmp_path / "cache"),
+            weights=str(siamfc_file),
+            hstnn_head=None if head is None else str(head),
+        )
+        return "\n".join(checkpoint_lines(ctx))
+
+    assert f"sha256 {sha256_file(siamfc_file)[:12]}" in lines(own)
+    assert f"Trained on the SiamFC network above ({siamfc_file.name})" in lines(own)
+    assert "**Trained on another SiamFC network** (other.pth" in lines(foreign)
+    assert "- HSTNN temporal head: none given." in lines(None)
+
+
 # --- training ---------------------------------------------------------------------------------------
 
 

@@ -1,5 +1,5 @@
-"""What a report's numbers were computed with: the CPU, every tracker's arithmetic and the parameters
-that differ from the defaults.
+"""What a report's numbers were computed with: the CPU, the checkpoints, every tracker's arithmetic and
+the parameters that differ from the defaults.
 
 The arithmetic is read from the cached configurations (``CACHE/<hash>/config.json``, the settings a run
 was tracked with, precision resolved on the machine that tracked it), not from the current defaults: a
@@ -20,6 +20,7 @@ from htnn.experiments.common import LABELS, ExperimentContext, ExperimentResult
 __all__ = [
     "CPU_FLAGS",
     "cpu_description",
+    "checkpoint_lines",
     "arithmetic",
     "experiment_arithmetic",
     "parameter_differences",
@@ -117,9 +118,41 @@ def parameters_statement(results: Iterable[ExperimentResult]) -> str:
     return f"Parameters that differ from the defaults (the paper's values): {listed}."
 
 
+def _file_line(role: str, path: str | None) -> str:
+    from htnn.files import sha256_file
+
+    if not path:
+        return f"- {role}: none given."
+    return f"- {role}: `{path}` (sha256 {sha256_file(path)[:12]}...)."
+
+
+def checkpoint_lines(ctx: ExperimentContext) -> list[str]:
+    """Markdown bullets: each checkpoint the report ran with, and for the HSTNN head the SiamFC network it
+    was trained on, flagged when that is not the network given (HSTNN then measures a mismatched head)."""
+    lines = [_file_line("SiamFC network", ctx.weights), _file_line("FlyNet", ctx.flynet_weights)]
+    lines.append(_file_line("HSTNN temporal head", ctx.hstnn_head))
+    if ctx.hstnn_head and ctx.weights:
+        from htnn.files import sha256_file
+        from htnn.trackers.hstnn import load_hstnn_head
+
+        trained_on = load_hstnn_head(ctx.hstnn_head)[1].get("siamfc") or {}
+        sha = str(trained_on.get("sha256") or "")
+        name = Path(str(trained_on.get("path") or "unknown")).name
+        if not sha:
+            lines.append("  It does not record the SiamFC network it was trained on.")
+        elif sha == sha256_file(ctx.weights):
+            lines.append(f"  Trained on the SiamFC network above ({name}).")
+        else:
+            lines.append(
+                f"  **Trained on another SiamFC network** ({name}, sha256 {sha[:12]}...): HSTNN's numbers "
+                "measure a head on features it was not trained on."
+            )
+    return lines
+
+
 def provenance_lines(ctx: ExperimentContext, results: list[ExperimentResult]) -> list[str]:
-    """Markdown lines: the parameters statement, the arithmetic of every experiment's trackers and the
-    CPU this report was rendered on."""
+    """Markdown lines: the parameters statement, the checkpoints, the arithmetic of every experiment's
+    trackers and the CPU this report was rendered on."""
     tuned_here = "tune" in {r.name for r in results}
     lines = ["## What the numbers were computed with", "", f"- {parameters_statement(results)}"]
     lines.append(
@@ -135,6 +168,7 @@ def provenance_lines(ctx: ExperimentContext, results: list[ExperimentResult]) ->
     cpu = cpu_description()
     flags = ", ".join(cpu["flags"]) or "none of " + ", ".join(CPU_FLAGS)
     lines.append(f"- CPU this report was rendered on: {cpu['model']}; flags: {flags}.")
+    lines += ["", "Checkpoints:", "", *checkpoint_lines(ctx)]
     lines += ["", "Arithmetic of each experiment's trackers, read from the cached configurations:", ""]
     lines += ["| Experiment | Arithmetic: trackers |", "|---|---|"]
     for res in results:
