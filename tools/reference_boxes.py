@@ -4,14 +4,15 @@ A refactoring that must not change what any tracker computes is checked with thi
 boxes once at a trusted commit, then check the working tree against them. Boxes are compared exactly
 (float64, bit for bit) with one torch thread per process, so the arithmetic order is fixed.
 
-    python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--workers 2] [--max-frames N]
-    python tools/reference_boxes.py check --reference boxes.npz [--workers 2]
+    python tools/reference_boxes.py record --out boxes.npz [--trackers ...] [--sequences ...] [--max-frames N]
+    python tools/reference_boxes.py check --reference boxes.npz [--workers 2]   (record takes --workers too)
     python tools/reference_boxes.py compare --before RESULTS --after RESULTS [RESULTS ...] [--trackers ...]
 
 The sequences are every folder of ``../shared/data`` (``$HTNN_SHARED`` elsewhere), each second target
 of a two-target OTB sequence as its own entry; weights are the original SiamFC network there, arithmetic
 ``precision=fp32``. ``--max-frames N`` records the first N frames of every track (a check then tracks
-the same prefixes). ``tools/reference_boxes_fp32_first40.npz`` is such a recording: the five default
+the same prefixes), ``--sequences`` records only those (a check tracks what its recording holds).
+``tools/reference_boxes_fp32_first40.npz`` is such a recording: the five default
 trackers, the first 40 frames of all 30 tracks.
 
 ``compare`` reads full-length runs that are already on disk instead: folders of result-store tracker
@@ -71,17 +72,25 @@ def _track(job: tuple[str, str, str, int | None, str, int | None]) -> tuple[str,
     return tracker_name, seq_name, np.asarray(boxes, dtype=np.float64)
 
 
-def _run(trackers: list[str], workers: int, lengths: dict[str, int] | None = None) -> dict[str, np.ndarray]:
-    """Boxes of every tracker on every sequence; ``lengths`` ({"tracker/sequence": frames}) caps tracks."""
+def _run(
+    trackers: list[str],
+    workers: int,
+    lengths: dict[str, int] | None = None,
+    names: set[str] | None = None,
+) -> dict[str, np.ndarray]:
+    """Boxes of every tracker on every sequence (or the sequences in ``names``); ``lengths``
+    ({"tracker/sequence": frames}) caps tracks."""
     from htnn.datasets.devdata import shared_weights
 
     weights = shared_weights()
     if weights is None:
         sys.exit("reference_boxes: ../shared/weights/siamfc_original is absent")
     lengths = lengths or {}
-    jobs = [
-        (t, n, f, k, str(weights), lengths.get(f"{t}/{n}")) for t in trackers for n, f, k in _sequence_specs()
-    ]
+    specs = [(n, f, k) for n, f, k in _sequence_specs() if names is None or n in names]
+    if names is not None and len(specs) < len(names):
+        found = {n for n, _, _ in specs}
+        sys.exit(f"reference_boxes: no such sequence: {', '.join(sorted(names - found))}")
+    jobs = [(t, n, f, k, str(weights), lengths.get(f"{t}/{n}")) for t in trackers for n, f, k in specs]
     out: dict[str, np.ndarray] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         for i, (t, n, boxes) in enumerate(pool.map(_track, jobs), 1):
@@ -151,6 +160,7 @@ def main(argv: list[str] | None = None) -> int:
     rec.add_argument("--out", type=Path, required=True, help="the .npz file to write")
     rec.add_argument("--trackers", nargs="+", default=list(DEFAULT_TRACKERS), help="registry tracker names")
     rec.add_argument("--max-frames", type=int, default=None, help="track only the first N frames of each")
+    rec.add_argument("--sequences", nargs="+", default=None, help="only these sequences (default: all)")
     chk = sub.add_parser("check", help="track and compare with a recording")
     chk.add_argument("--reference", type=Path, required=True, help="an .npz file written by record")
     for p in (rec, chk):
@@ -175,7 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         caps = {}
         if args.max_frames is not None:
             caps = {f"{t}/{n}": args.max_frames for t in args.trackers for n in names}
-        boxes = _run(args.trackers, args.workers, caps)
+        boxes = _run(
+            args.trackers, args.workers, caps, None if args.sequences is None else set(args.sequences)
+        )
         np.savez_compressed(args.out, **boxes)
         print(f"wrote {len(boxes)} box tracks to {args.out}")
         return 0
@@ -185,7 +197,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     reference = dict(np.load(args.reference))
     trackers = sorted({key.split("/")[0] for key in reference})
-    current = _run(trackers, args.workers, {key: len(value) for key, value in reference.items()})
+    recorded = {key.split("/", 1)[1] for key in reference}
+    current = _run(trackers, args.workers, {key: len(value) for key, value in reference.items()}, recorded)
     differ = 0
     for key in sorted(reference):
         if key not in current:
