@@ -109,7 +109,8 @@ class ResultCache:
         self._import_index: dict[str, TrackerResults] | None = None
 
     # -------------------------------------------------------------------------------- keys
-    def _weights_sha(self, weights: str | None) -> str | None:
+    def weights_sha(self, weights: str | None) -> str | None:
+        """sha256 of a weights file (or folder), computed once per path; None when none is given."""
         if weights is None:
             return None
         if weights not in self._sha:
@@ -118,7 +119,7 @@ class ResultCache:
 
     def config(self, spec: TrackerSpec, dataset: DatasetSpec) -> tuple[dict, str]:
         """The tracker configuration and its hash."""
-        cfg = tracker_config(spec, dataset, self.seed, self._weights_sha(spec.weights))
+        cfg = tracker_config(spec, dataset, self.seed, self.weights_sha(spec.weights))
         return cfg, config_hash(cfg)
 
     def results(self, spec: TrackerSpec, dataset: DatasetSpec) -> TrackerResults:

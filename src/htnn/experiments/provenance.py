@@ -118,34 +118,32 @@ def parameters_statement(results: Iterable[ExperimentResult]) -> str:
     return f"Parameters that differ from the defaults (the paper's values): {listed}."
 
 
-def _file_line(role: str, path: str | None) -> str:
-    from htnn.files import sha256_file
-
-    if not path:
-        return f"- {role}: none given."
-    return f"- {role}: `{path}` (sha256 {sha256_file(path)[:12]}...)."
-
-
 def checkpoint_lines(ctx: ExperimentContext) -> list[str]:
     """Markdown bullets: each checkpoint the report ran with, and for the HSTNN head the SiamFC network it
     was trained on, flagged when that is not the network given (HSTNN then measures a mismatched head)."""
-    lines = [_file_line("SiamFC network", ctx.weights), _file_line("FlyNet", ctx.flynet_weights)]
-    lines.append(_file_line("HSTNN temporal head", ctx.hstnn_head))
+    sha = {path: ctx.cache.weights_sha(path) for path in (ctx.weights, ctx.flynet_weights, ctx.hstnn_head)}
+    lines = [
+        f"- {role}: `{path}` (sha256 {str(sha[path])[:12]}...)." if path else f"- {role}: none given."
+        for role, path in (
+            ("SiamFC network", ctx.weights),
+            ("FlyNet", ctx.flynet_weights),
+            ("HSTNN temporal head", ctx.hstnn_head),
+        )
+    ]
     if ctx.hstnn_head and ctx.weights:
-        from htnn.files import sha256_file
         from htnn.trackers.hstnn import load_hstnn_head
 
         trained_on = load_hstnn_head(ctx.hstnn_head)[1].get("siamfc") or {}
-        sha = str(trained_on.get("sha256") or "")
+        head_sha = str(trained_on.get("sha256") or "")
         name = Path(str(trained_on.get("path") or "unknown")).name
-        if not sha:
+        if not head_sha:
             lines.append("  It does not record the SiamFC network it was trained on.")
-        elif sha == sha256_file(ctx.weights):
+        elif head_sha == sha[ctx.weights]:
             lines.append(f"  Trained on the SiamFC network above ({name}).")
         else:
             lines.append(
-                f"  **Trained on another SiamFC network** ({name}, sha256 {sha[:12]}...): HSTNN's numbers "
-                "measure a head on features it was not trained on."
+                f"  **Trained on another SiamFC network** ({name}, sha256 {head_sha[:12]}...): HSTNN's "
+                "numbers measure a head on features it was not trained on."
             )
     return lines
 
