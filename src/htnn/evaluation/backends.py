@@ -116,7 +116,11 @@ def run_item(item: WorkItem) -> dict[str, Any]:
     exception is its cause), so a bad parameter or a broken tracker reaches the user as one line whichever
     process it happened in.
     """
-    seq, tracker = _load_and_build(item)
+    return _track_seeded(item, *_load_and_build(item))
+
+
+def _track_seeded(item: WorkItem, seq: Any, tracker: Any) -> dict[str, Any]:
+    """Reseed the RNGs (a built tracker may have drawn from them), then track and save the item."""
     _seed_everything(item.seed)
     return _track_and_save(item, seq, tracker)
 
@@ -134,11 +138,7 @@ def run_unit(unit: list[WorkItem]) -> list[dict[str, Any]]:
     built = [_load_and_build(item) for item in unit]
     lockstep = batched_network([tracker for _, tracker in built])
     if lockstep is None:  # no shared SiamFC network to batch: one after another, as run_item would
-        done = []
-        for item, (seq, tracker) in zip(unit, built, strict=True):
-            _seed_everything(item.seed)
-            done.append(_track_and_save(item, seq, tracker))
-        return done
+        return [_track_seeded(item, *pair) for item, pair in zip(unit, built, strict=True)]
     records: list[dict[str, Any] | None] = [None] * len(unit)
     errors: list[BaseException] = []
 
