@@ -313,13 +313,21 @@ def test_all_report_and_cache(fake_root: Path, tmp_path: Path, monkeypatch) -> N
     assert count_inits(counter) == first
 
 
-def test_import_results_from_eval_run(fake_root: Path, tmp_path: Path, monkeypatch) -> None:
+@pytest.mark.parametrize(
+    ("label", "role", "imported"),
+    [("siamfc", "siamfc", True), ("siamfc_copy", "siamfc", True), ("siamfc", "htnn", False)],
+)
+def test_import_results_from_eval_run(
+    fake_root: Path, tmp_path: Path, monkeypatch, label: str, role: str, imported: bool
+) -> None:
+    # the same tracker under another label (an `htnn eval --variant` name) is the same run and is imported;
+    # another tracker under the same label is not
     from htnn.evaluation.runner import run_evaluation
 
     counter = tmp_path / "inits.txt"
     ds = DatasetSpec("fake", str(fake_root), {}, 1, LOADER)
     run_evaluation(
-        ds, [TrackerSpec("siamfc", FAKE_FACTORIES["siamfc"])], tmp_path / "eval", progress=False, plots=False
+        ds, [TrackerSpec(label, FAKE_FACTORIES[role])], tmp_path / "eval", progress=False, plots=False
     )
     monkeypatch.setenv(COUNTER_ENV, str(counter))
     out = tmp_path / "out"
@@ -327,7 +335,8 @@ def test_import_results_from_eval_run(fake_root: Path, tmp_path: Path, monkeypat
     cache = ResultCache(out / "cache", imports=[tmp_path / "eval" / "results"])
     ctx = ExperimentContext([sel], out, cache, factories=dict(FAKE_FACTORIES))
     m = cache.metrics(ctx.spec("siamfc"), sel)
-    assert cache.imported == 4 and cache.tracked == 0 and count_inits(counter) == 0
+    assert (cache.imported, cache.tracked) == ((4, 0) if imported else (0, 4))
+    assert count_inits(counter) == (0 if imported else 4)
     assert m["diag"].precision == pytest.approx(0.6)
 
 

@@ -66,7 +66,8 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         g,
         "--import-results",
         "DIR",
-        help="'htnn eval' results folder (OUT/results) to import matching runs from (copied)",
+        help="'htnn eval' results folder (OUT/results) to import matching runs from (copied): the same "
+        "tracker, settings, weights, data and seed, under any label (an eval --variant counts)",
     )
     g.add_argument(
         "--by-source",

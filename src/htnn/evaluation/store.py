@@ -54,7 +54,8 @@ __all__ = [
     "OutputLock",
     "is_stale_temporary",
     "remove_stale_temporaries",
-    "index_by_hash",
+    "index_by_run",
+    "run_identity",
 ]
 
 #: The lock file in a locked folder (kept after the run; the lock is the ``flock`` on it, not the file).
@@ -357,17 +358,25 @@ def remove_stale_temporaries(folders: Iterable[str | os.PathLike]) -> list[Path]
     return removed
 
 
-def index_by_hash(bases: Iterable[str | os.PathLike]) -> dict[str, TrackerResults]:
+def run_identity(cfg: dict[str, Any]) -> str:
+    """:func:`config_hash` of a configuration without its tracker's label: one tracker with the same
+    settings, weights, data and seed, tracked under another name (an ``htnn eval --variant`` label), is the
+    same run."""
+    tracker = {k: v for k, v in cfg.get("tracker", {}).items() if k != "name"}
+    return config_hash({**{k: v for k, v in cfg.items() if k != "hash"}, "tracker": tracker})
+
+
+def index_by_run(bases: Iterable[str | os.PathLike]) -> dict[str, TrackerResults]:
     """Tracker directories found in ``bases`` (each a tracker directory or a folder of them, such as an
-    ``htnn eval`` run's ``OUT/results``) by their configuration hash; the first found wins."""
+    ``htnn eval`` run's ``OUT/results``) by their :func:`run_identity`; the first found wins."""
     index: dict[str, TrackerResults] = {}
     for base in bases:
         base = Path(base)
         for cfg_file in sorted(base.glob("*/config.json")) + sorted(base.glob("config.json")):
             results = TrackerResults(cfg_file.parent)
-            digest = results.stored_hash()
-            if digest:
-                index.setdefault(digest, results)
+            stored = results.stored_config()
+            if stored and stored.get("hash"):
+                index.setdefault(run_identity(stored), results)
     return index
 
 

@@ -29,8 +29,9 @@ from htnn.evaluation.store import (
     OutputLock,
     TrackerResults,
     config_hash,
-    index_by_hash,
+    index_by_run,
     remove_stale_temporaries,
+    run_identity,
     tracker_config,
     tracker_record,
     weights_sha256,
@@ -134,10 +135,10 @@ class ResultCache:
         return tracker_record(spec, cfg, digest)
 
     # -------------------------------------------------------------------------------- imports
-    def _try_import(self, digest: str, target: TrackerResults, seq: Any) -> bool:
+    def _try_import(self, cfg: dict[str, Any], target: TrackerResults, seq: Any) -> bool:
         if self._import_index is None:
-            self._import_index = index_by_hash(self.imports)
-        source = self._import_index.get(digest)
+            self._import_index = index_by_run(self.imports)
+        source = self._import_index.get(run_identity(cfg))
         if source is None or not source.is_complete(seq.name, len(seq)):
             return False
         target.copy_sequence(source, seq.name)
@@ -168,7 +169,7 @@ class ResultCache:
                     seen.add((digest, name))
                     total += 1
                     seq = sel.dataset.sequence(name)
-                    if target.is_complete(name, len(seq)) or self._try_import(digest, target, seq):
+                    if target.is_complete(name, len(seq)) or self._try_import(cfg, target, seq):
                         continue
                     items.append(
                         WorkItem(spec, sel.dataset, name, str(target.directory), self.seed, frames=len(seq))
