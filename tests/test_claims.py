@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from htnn.evaluation.compare import group_difference, paired_difference
+from htnn.evaluation.compare import PairedDifference, group_difference, paired_difference
 from htnn.evaluation.specs import DatasetSpec
 from htnn.evaluation.testing import FakeDataset, make_fake_otb, write_fake_sequence
 from htnn.experiments.cache import ResultCache, Selection
@@ -273,3 +273,29 @@ def test_every_claim_is_listed_with_a_verdict_when_experiments_are_missing(tmp_p
     printed = narrow_claims(claims, boot.confidence).splitlines()
     assert all(len(line) <= 100 for line in printed)
     assert sum(line[:3].strip().isdigit() for line in printed[1:-1]) == len(claims)
+
+
+@pytest.mark.parametrize("all_phases", [True, False])
+def test_never_worse_table_verdicts_and_what_its_strides_ran(all_phases: bool) -> None:
+    from htnn.experiments.paired import DifferenceRow, margin_table
+
+    def row(stride: int, metric: str, low: float, high: float) -> DifferenceRow:
+        diff = PairedDifference(29, 0.8, 0.8 + (low + high) / 2, (low + high) / 2, low, high, 0.9)
+        return DifferenceRow(stride, "all", "htnn_adaptive", "siamfc", metric, diff)
+
+    rows = [
+        row(1, "precision", -0.005, 0.02),  # both lower ends above -1 point: never worse
+        row(1, "success_rate", 0.001, 0.02),  # and better in SR
+        row(2, "precision", -0.03, 0.01),  # a lower end below -1 point, the interval reaching above it
+        row(2, "success_rate", 0.0, 0.01),
+        row(3, "precision", -0.05, -0.02),  # wholly below -1 point: worse
+        row(3, "success_rate", 0.0, 0.01),
+    ]
+    table = margin_table(rows, 1.0, all_phases)
+    assert table is not None
+    assert [(r[1], r[-2], r[-1]) for r in table.rows] == [
+        ("1", "yes", "SR@IoU0.5"),
+        ("2", "unresolved", "-"),
+        ("3", "no", "-"),
+    ]
+    assert any(("every phase" in note) == all_phases for note in table.notes if note.startswith("Strides"))

@@ -343,11 +343,13 @@ def difference_table(
     )
 
 
-def margin_table(rows: list[DifferenceRow], margin_points: float = 1.0) -> Table | None:
+def margin_table(
+    rows: list[DifferenceRow], margin_points: float = 1.0, all_phases: bool = True
+) -> Table | None:
     """Is each :data:`MARGIN_PAIRS` tracker never worse than its baseline by more than
     ``margin_points`` (the lower ends of its Pr and SR intervals above -margin), and where is it better
     (a lower end above 0)? One row per stride and group (all sequences and the frame-rate groups); None
-    when no such pair ran."""
+    when no such pair ran. ``all_phases``: the strides ran every phase (else the first only)."""
     index = {(r.stride, r.group, r.tracker, r.baseline, r.metric): r for r in rows}
     keys = list(dict.fromkeys((r.stride, r.group) for r in rows if r.group == ALL or _is_rate_group(r.group)))
     metrics = (_METRIC["precision"], _METRIC["success_rate"])
@@ -381,7 +383,8 @@ def margin_table(rows: list[DifferenceRow], margin_points: float = 1.0) -> Table
         notes=[
             f"Never worse: 'yes' when the lower ends of both the Pr and the SR interval are above "
             f"-{margin_points:g} point, 'no' when an interval lies wholly below it, else 'unresolved'.",
-            "Strides above 1: the native-rate sequences subsampled over every phase, pooled per sequence.",
+            "Strides above 1: the native-rate sequences subsampled over "
+            + ("every phase, pooled per sequence." if all_phases else "the first phase only."),
         ],
     )
 
@@ -527,7 +530,7 @@ def _write_tables(
             f"sequences subsampled over {how}."
         )
         tables.append(write_table(out, "paired_strides", difference_table(strided, caption, True)))
-    margin = margin_table(rows, margin_points)
+    margin = margin_table(rows, margin_points, all_phases)
     if margin is not None:
         tables.append(write_table(out, "never_worse", margin))
     return tables
