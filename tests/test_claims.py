@@ -225,6 +225,25 @@ def test_strides_pool_every_phase_per_sequence(tmp_path: Path) -> None:
     assert all(r.difference.n == 3 for r in rows if r.group == "25-30 fps")  # one sample per sequence
 
 
+def test_first_phase_only_is_what_the_tables_and_claims_say(tmp_path: Path) -> None:
+    root = tmp_path / "data"
+    make_fake_otb(root)
+    out = tmp_path / "out"
+    sel = Selection(DatasetSpec("fake", str(root), {}, 1, "htnn.evaluation.testing:load_fake_dataset"))
+    ctx = ExperimentContext([sel], out, ResultCache(out / "cache"), factories=dict(FAKE_FACTORIES))
+    res = run_paired(ctx, (1, 3), resamples=99, all_phases=False)
+    offsets = {
+        json.loads(c.read_text())["dataset"].get("stride_offset", 0)
+        for c in (out / "cache").glob("*/config.json")
+    }
+    assert offsets == {0}
+    claims = build_claims({"paired": res}, strides=(1, 3), boot=Bootstrap(resamples=99))
+    at_stride_3 = [c for c in claims if "stride 3" in c.statement and c.verdict != NOT_RUN]
+    assert at_stride_3 and all("the first phase only" in c.statement + c.note for c in at_stride_3)
+    assert not any("every phase" in c.statement + c.note for c in claims)
+    assert "the first phase only" in (out / "paired" / "never_worse.md").read_text()
+
+
 def test_eval_prints_the_paired_differences(tmp_path: Path, capsys) -> None:
     from htnn.cli import main
 

@@ -200,6 +200,12 @@ class _Paired:
     def base(self) -> int:
         return int(self.data["base_stride"]) if self.data else 1
 
+    @property
+    def phases(self) -> str:
+        """How the strides above the base subsampled each sequence."""
+        all_phases = bool(self.data.get("all_phases", True)) if self.data else True
+        return "every phase pooled" if all_phases else "the first phase only"
+
     def keys(self, stride: int, group: str) -> list[str]:
         return list(self.data["groups"][stride].get(group, [])) if self.data else []
 
@@ -480,7 +486,7 @@ def _continuity_claims(paired: _Paired, strides: tuple[int, ...]) -> list[Claim]
         claim = Claim(
             "Temporal continuity",
             f"HTNN's Pr@20px gain over ANN^SiamFC is larger at the native rate than at 1/{k} of it "
-            f"(stride {k}, every phase)",
+            f"(stride {k}, {paired.phases})",
             f"HTNN gain narrows, stride 1 -> {k}",
             f"gain at stride 1 - gain at stride {k}, Pr@20px (pts)",
             +1,
@@ -558,7 +564,7 @@ def _never_worse_claims(paired: _Paired, strides: tuple[int, ...], margin_points
                     decimals=metric.decimals,
                 )
                 found = paired.difference(tracker, baseline, metric.key, k, group)
-                note = "all sequences" if k == base else f"{NATIVE_RATE} sequences, every phase pooled"
+                note = "all sequences" if k == base else f"{NATIVE_RATE} sequences, {paired.phases}"
                 out.append(_paired_claim(claim, found, metric.scale, note))
     return out
 
