@@ -318,3 +318,26 @@ def test_never_worse_table_verdicts_and_what_its_strides_ran(all_phases: bool) -
         ("3", "no", "-"),
     ]
     assert any(("every phase" in note) == all_phases for note in table.notes if note.startswith("Strides"))
+
+
+@pytest.mark.parametrize(
+    ("top", "expected"),
+    [(0.90, AGREES), (0.95, DISAGREES)],  # a peak at 0.92 above the end; a plateau 0.92 .. 1
+)
+def test_a_lambda_plateau_reaching_the_end_is_no_interior_peak(top: float, expected: str) -> None:
+    from htnn.experiments.common import ExperimentResult
+
+    grid = [0.0, 0.5, 0.92, 1.0]
+    per_sequence = [
+        {f"seq{i}": pr + 0.01 * i for i in range(6)} for pr in (0.3, 0.6, 0.95, top)
+    ]  # the same offset per sequence at every lambda: resampling moves the curve, not its shape
+    sens = ExperimentResult(
+        "sensitivity",
+        "Parameter sensitivity",
+        Path("."),
+        data={"curves": {"lambda": {"values": grid, "per_sequence": per_sequence}}, "stride": 1},
+    )
+    claims = build_claims({"sensitivity": sens}, boot=Bootstrap(resamples=199))
+    peak = next(c for c in claims if c.short == "lambda peak interior, lambda > 0.5")
+    assert peak.verdict == expected
+    assert peak.estimate == (0.92 if expected == AGREES else 1.0)

@@ -433,7 +433,7 @@ def _lambda_claims(sens: ExperimentResult | None, boot: Bootstrap) -> list[Claim
         return [c.not_run(f"no interior grid value above {ANN_SIDE:g} ({where})") for c in claims]
     peak = min(interior, key=lambda i: abs(xs[i] - PAPER_LAMBDA))
     low, high = _argmax_interval(xs, y, boot)
-    mean_peak = float(xs[int(np.argmax(y.mean(axis=0)))])
+    mean_peak = float(xs[_last_argmax(y.mean(axis=0))])
     v = _argmax_verdict(low, high, xs, len(keys))
     out = [
         dataclasses.replace(
@@ -455,16 +455,22 @@ def _lambda_claims(sens: ExperimentResult | None, boot: Bootstrap) -> list[Claim
     return out
 
 
+def _last_argmax(curve: np.ndarray) -> np.ndarray:
+    """Index of the largest grid value where ``curve`` (..., grid) is highest: a plateau reaching the grid's
+    top end peaks at the end, not inside (as the sensitivity experiment's unimodality verdict reads it)."""
+    return curve.shape[-1] - 1 - np.argmax(curve[..., ::-1], axis=-1)
+
+
 def _argmax_interval(xs: np.ndarray, y: np.ndarray, boot: Bootstrap) -> tuple[float, float]:
     """Percentile interval of the grid value maximising the mean curve, resampling the rows (sequences)
     of ``y``."""
     if len(y) < 2:
-        best = float(xs[int(np.argmax(y.mean(axis=0)))])
+        best = float(xs[_last_argmax(y.mean(axis=0))])
         return best, best
 
     def peak(index: np.ndarray, axis: int = -1) -> np.ndarray:
         rows = y[np.asarray(index, dtype=int)]  # (..., sequences, grid)
-        return xs[np.argmax(rows.mean(axis=-2), axis=-1)]
+        return xs[_last_argmax(rows.mean(axis=-2))]
 
     return bootstrap_interval((np.arange(len(y)),), peak, boot.confidence, boot.resamples, boot.seed)
 
