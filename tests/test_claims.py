@@ -242,6 +242,9 @@ def test_first_phase_only_is_what_the_tables_and_claims_say(tmp_path: Path) -> N
     assert at_stride_3 and all("the first phase only" in c.statement + c.note for c in at_stride_3)
     assert not any("every phase" in c.statement + c.note for c in claims)
     assert "the first phase only" in (out / "paired" / "never_worse.md").read_text()
+    rows = json.loads((out / "paired" / "paired.json").read_text())["rows"]
+    row = next(r for r in rows if (r["tracker"], r["baseline"], r["stride"]) == ("htnn", "siamfc", 1))
+    assert row["mean"] == pytest.approx(row["tracker_mean"] - row["baseline_mean"])
 
 
 def test_eval_prints_the_paired_differences(tmp_path: Path, capsys) -> None:

@@ -147,14 +147,18 @@ class DifferenceRow:
         return d.sequences_to_resolve(abs(d.mean)) if abs(d.mean) > 1e-12 else None
 
     def as_dict(self) -> dict[str, Any]:
-        d = self.difference
+        """The row for JSON: the names of the two trackers, their means as ``tracker_mean`` /
+        ``baseline_mean``, and the difference's fields."""
+        d = dataclasses.asdict(self.difference)
+        means = {"tracker_mean": d.pop("tracker"), "baseline_mean": d.pop("baseline")}
         return {
             "stride": self.stride,
             "group": self.group,
             "tracker": self.tracker,
             "baseline": self.baseline,
             "metric": self.metric,
-            **dataclasses.asdict(d),
+            **means,
+            **d,
             "sequences_to_resolve": self.to_resolve,
         }
 
