@@ -198,13 +198,18 @@ def test_claims_table_from_a_fake_run_and_a_warm_rerender(
     assert again == claims  # seeded bootstraps: the same verdicts and intervals
 
 
-def test_strides_pool_every_phase_per_sequence(tmp_path: Path) -> None:
-    """Stride 3 of the fake OTB set: three phases per sequence, one pooled value (the mean) per sequence."""
+def fake_otb_context(tmp_path: Path) -> tuple[ExperimentContext, Path]:
+    """The fake OTB set with the fake trackers, and the output folder."""
     root = tmp_path / "data"
     make_fake_otb(root)
     out = tmp_path / "out"
     sel = Selection(DatasetSpec("fake", str(root), {}, 1, "htnn.evaluation.testing:load_fake_dataset"))
-    ctx = ExperimentContext([sel], out, ResultCache(out / "cache"), factories=dict(FAKE_FACTORIES))
+    return ExperimentContext([sel], out, ResultCache(out / "cache"), factories=dict(FAKE_FACTORIES)), out
+
+
+def test_strides_pool_every_phase_per_sequence(tmp_path: Path) -> None:
+    """Stride 3 of the fake OTB set: three phases per sequence, one pooled value (the mean) per sequence."""
+    ctx, out = fake_otb_context(tmp_path)
     res = run_paired(ctx, (1, 3), resamples=99)
 
     def pr_every_second_bad(frames: int) -> float:
@@ -226,11 +231,7 @@ def test_strides_pool_every_phase_per_sequence(tmp_path: Path) -> None:
 
 
 def test_first_phase_only_is_what_the_tables_and_claims_say(tmp_path: Path) -> None:
-    root = tmp_path / "data"
-    make_fake_otb(root)
-    out = tmp_path / "out"
-    sel = Selection(DatasetSpec("fake", str(root), {}, 1, "htnn.evaluation.testing:load_fake_dataset"))
-    ctx = ExperimentContext([sel], out, ResultCache(out / "cache"), factories=dict(FAKE_FACTORIES))
+    ctx, out = fake_otb_context(tmp_path)
     res = run_paired(ctx, (1, 3), resamples=99, all_phases=False)
     offsets = {
         json.loads(c.read_text())["dataset"].get("stride_offset", 0)

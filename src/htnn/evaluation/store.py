@@ -252,10 +252,6 @@ class TrackerResults:
             return None
         return stored if isinstance(stored, dict) else None
 
-    def stored_hash(self) -> str | None:
-        stored = self.stored_config()
-        return stored.get("hash") if stored else None
-
     def prepare(self, cfg: dict[str, Any], digest: str, force: bool = False, hint: str = "") -> None:
         """Make this directory hold results of configuration ``digest`` and record it in config.json.
 

@@ -41,7 +41,7 @@ from htnn.evaluation.compare import (
     paired_difference,
 )
 from htnn.experiments.common import LABELS, ExperimentResult
-from htnn.experiments.paired import ALL, DIFFERENCE_METRICS, NATIVE_RATE, DifferenceMetric
+from htnn.experiments.paired import ALL, DIFFERENCE_METRICS, NATIVE_RATE, DifferenceMetric, phases_wording
 from htnn.experiments.tables import Table, write_json
 from htnn.experiments.verdicts import AGREES, DISAGREES, NOT_RUN, unresolved, verdict
 from htnn.files import atomic_write_text
@@ -203,8 +203,7 @@ class _Paired:
     @property
     def phases(self) -> str:
         """How the strides above the base subsampled each sequence."""
-        all_phases = bool(self.data.get("all_phases", True)) if self.data else True
-        return "every phase pooled" if all_phases else "the first phase only"
+        return phases_wording(bool(self.data.get("all_phases", True)) if self.data else True)
 
     def keys(self, stride: int, group: str) -> list[str]:
         return list(self.data["groups"][stride].get(group, [])) if self.data else []

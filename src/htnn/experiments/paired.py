@@ -49,6 +49,7 @@ __all__ = [
     "STRIDE_ROLES",
     "MARGIN_PAIRS",
     "DifferenceRow",
+    "phases_wording",
     "is_low_rate",
     "frame_rate_group",
     "comparison_pairs",
@@ -347,6 +348,11 @@ def difference_table(
     )
 
 
+def phases_wording(all_phases: bool) -> str:
+    """How the strides above the base subsampled each sequence, as the tables and claims say it."""
+    return "every phase, pooled per sequence" if all_phases else "the first phase only"
+
+
 def margin_table(
     rows: list[DifferenceRow], margin_points: float = 1.0, all_phases: bool = True
 ) -> Table | None:
@@ -387,8 +393,7 @@ def margin_table(
         notes=[
             f"Never worse: 'yes' when the lower ends of both the Pr and the SR interval are above "
             f"-{margin_points:g} point, 'no' when an interval lies wholly below it, else 'unresolved'.",
-            "Strides above 1: the native-rate sequences subsampled over "
-            + ("every phase, pooled per sequence." if all_phases else "the first phase only."),
+            f"Strides above 1: the native-rate sequences subsampled over {phases_wording(all_phases)}.",
         ],
     )
 
@@ -528,7 +533,7 @@ def _write_tables(
     ]
     if strided:
         listed = ", ".join(map(str, sorted({r.stride for r in strided})))
-        how = "every phase, pooled per sequence" if all_phases else "the first phase only"
+        how = phases_wording(all_phases)
         caption = (
             f"Paired differences at strides {listed}: the {native_count} native-rate ({NATIVE_RATE}) "
             f"sequences subsampled over {how}."
