@@ -110,6 +110,7 @@ def test_weighted_overall_row() -> None:
     w = weighted_overall(values, counts)
     assert w["cann_dh"]["precision"] == pytest.approx((0.2 + 3 * 0.5) / 4)
     assert w["htnn"]["precision"] == pytest.approx((0.4 + 3 * 0.6) / 4)
+    assert list(w) == ["cann_dh", "htnn"]  # the datasets' order, whatever the hash seed: stable files
     full = {
         ds: {r: per.get(r, per["htnn"]) for r in ("cann_dh", "htnn_rep_only", "htnn_est_only", "htnn")}
         for ds, per in values.items()

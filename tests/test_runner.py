@@ -278,6 +278,44 @@ def test_stride_offset_tracks_another_phase(data, tmp_path):
     assert [p.name for p in seq.subsample(4, 2).frame_paths] == [p.name for p in seq.frame_paths[2::4]]
 
 
+class _CountingDataset:
+    """The fake dataset, recording every sequence it parses."""
+
+    parsed: list[str] = []
+
+    def __init__(self, root: str) -> None:
+        self.inner = T.load_fake_dataset(root)
+        self.names = self.inner.names
+
+    def __getitem__(self, name: str):
+        self.parsed.append(name)
+        return self.inner[name]
+
+
+def test_sequences_are_parsed_once_per_process(data, monkeypatch):
+    """Every stride, phase and tracker of an experiment asks for the same sequences: each is parsed once
+    and subsampled from the kept copy (the most recent ``SEQUENCE_CACHE_SIZE``), whose shared arrays are
+    read-only."""
+    from htnn.evaluation import specs
+
+    monkeypatch.setattr(_CountingDataset, "parsed", [])
+    full = DatasetSpec("counting", str(data), {}, 1, _CountingDataset)
+    reference = T.load_fake_dataset(str(data))
+    for stride, offset in [(1, 0), (2, 0), (2, 1), (3, 2), (1, 0)]:
+        spec = DatasetSpec("counting", str(data), {}, stride, _CountingDataset, stride_offset=offset)
+        for name in ["diag", "zigzag"]:
+            got = spec.sequence(name)
+            want = reference[name].subsample(stride, offset)
+            assert [p.name for p in got.frame_paths] == [p.name for p in want.frame_paths]
+            assert np.array_equal(got.boxes, want.boxes)
+    assert _CountingDataset.parsed == ["diag", "zigzag"]
+    with pytest.raises(ValueError, match="read-only"):
+        full.sequence("diag").boxes[0, 0] = 1.0
+    monkeypatch.setattr(specs, "SEQUENCE_CACHE_SIZE", 1)  # diag is dropped when still is kept
+    full.sequence("still"), full.sequence("diag")
+    assert _CountingDataset.parsed == ["diag", "zigzag", "still", "diag"]
+
+
 def test_local_workers_match_in_process(data, tmp_path):
     a = run_evaluation(_dataset(data), _trackers(), tmp_path / "a", progress=False, plots=False)
     b = run_evaluation(_dataset(data), _trackers(), tmp_path / "b", workers=2, progress=False, plots=False)

@@ -6,7 +6,7 @@ import math
 import re
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from pathlib import Path
+from pathlib import Path, PurePath
 
 import numpy as np
 
@@ -126,7 +126,7 @@ _DIGITS = re.compile(r"(\d+)")
 
 def frame_number(path: Path) -> int | None:
     """The frame number in an image file name (the last run of digits of its stem), or ``None``."""
-    found = _DIGITS.findall(Path(path).stem)
+    found = _DIGITS.findall((path if isinstance(path, PurePath) else Path(path)).stem)
     return int(found[-1]) if found else None
 
 
@@ -138,11 +138,10 @@ def list_images(folder: Path, extensions: Iterable[str] = IMAGE_EXTENSIONS) -> l
         files = [p for p in folder.iterdir() if p.suffix.lower() in exts and p.is_file()]
     except OSError as exc:
         raise LayoutError(f"cannot list frames in {folder}: {exc}") from exc
-    if files and all(frame_number(p) is not None for p in files):
-        files.sort(key=lambda p: (frame_number(p), p.name))
-    else:
-        files.sort(key=lambda p: p.name)
-    return files
+    numbers = [frame_number(p) for p in files]
+    if files and None not in numbers:
+        return [p for _, _, p in sorted(zip(numbers, (p.name for p in files), files, strict=True))]
+    return sorted(files, key=lambda p: p.name)
 
 
 def sequence_frames(

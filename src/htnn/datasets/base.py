@@ -71,7 +71,7 @@ class Sequence(SequenceABC):
     dataset: str = ""
 
     def __post_init__(self) -> None:
-        self.frame_paths = [Path(p) for p in self.frame_paths]
+        self.frame_paths = [p if isinstance(p, Path) else Path(p) for p in self.frame_paths]
         self.boxes = np.asarray(self.boxes, dtype=np.float64).reshape(-1, 4)
         if len(self.boxes) != len(self.frame_paths):
             raise LayoutError(

@@ -34,7 +34,7 @@ def weighted_overall(values: dict[str, dict[str, dict[str, float]]], counts: dic
     """Video-number-weighted average of each model's absolute performance across datasets:
     ``values[dataset][role][key]`` and ``counts[dataset]`` -> ``{role: {key: mean}}``."""
     out: dict[str, dict[str, float]] = {}
-    roles = {r for per in values.values() for r in per}
+    roles = dict.fromkeys(r for per in values.values() for r in per)  # first-seen order: stable files
     for r in roles:
         out[r] = {}
         for key, _ in KEYS:
