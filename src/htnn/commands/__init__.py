@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-__all__ = ["add_repeated"]
+__all__ = ["add_repeated", "add_no_progress"]
 
 
 def add_repeated(
@@ -17,3 +17,12 @@ def add_repeated(
     """A flag that may be given several times, its values collected in a list (``--set P=V`` and kin)."""
     extra = {} if dest is None else {"dest": dest}
     p.add_argument(flag, action="append", default=[], metavar=metavar, help=help, **extra)
+
+
+def add_no_progress(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """``--no-progress``: log lines instead of progress bars, for logs and CI."""
+    p.add_argument(
+        "--no-progress",
+        action="store_true",
+        help="log lines instead of progress bars (logs, CI): one a minute at most",
+    )

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from htnn.commands import add_no_progress
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("demo", help="track the generated demo benchmark with HTNN and every baseline")
@@ -14,11 +16,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, default=2, help="tracking processes (default 2)")
     p.add_argument("--sequences", type=int, default=None, help="fewer generated sequences (quick check)")
     p.add_argument("--frames", type=int, default=None, help="frames per generated sequence (quick check)")
-    p.add_argument(
-        "--no-progress",
-        action="store_true",
-        help="log lines instead of progress bars (logs, CI): one a minute at most",
-    )
+    add_no_progress(p)
     p.set_defaults(func=run)
 
 

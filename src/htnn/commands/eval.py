@@ -7,7 +7,7 @@ import math
 import signal
 import sys
 
-from htnn.commands import add_repeated
+from htnn.commands import add_no_progress, add_repeated
 
 __all__ = [
     "register",
@@ -230,9 +230,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="score frame 0 too (the given initial box), also on GOT-10k",
     )
     p.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
-    p.add_argument(
-        "--no-progress", action="store_true", help="log lines instead of a progress bar: one a minute at most"
-    )
+    add_no_progress(p)
     p.set_defaults(func=run)
 
 

@@ -8,7 +8,7 @@ import sys
 import time
 from pathlib import Path
 
-from htnn.commands import add_repeated
+from htnn.commands import add_no_progress, add_repeated
 from htnn.commands.eval import add_backend_arguments, add_dataset_options, cluster_address, finite_float
 
 __all__ = ["register", "run", "build_context", "build_options"]
@@ -75,11 +75,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         help="table rows per source benchmark of the sequences (e.g. the mixed dev set)",
     )
     g.add_argument("--quick", action="store_true", help="small grids (3 values per parameter), strides 1,3")
-    g.add_argument(
-        "--no-progress",
-        action="store_true",
-        help="log lines instead of progress bars (logs, CI): one a minute at most",
-    )
+    add_no_progress(g)
     g.add_argument("--loader", default=None, help=argparse.SUPPRESS)  # 'mod:func' dataset loader (tests)
     g.add_argument("--factory", action="append", default=[], metavar="ROLE=mod:func", help=argparse.SUPPRESS)
     e = p.add_argument_group("experiment options")
