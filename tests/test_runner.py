@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import zipfile
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -311,7 +312,9 @@ def test_sequences_are_parsed_once_per_process(data, monkeypatch):
     assert _CountingDataset.parsed == ["diag", "zigzag"]
     with pytest.raises(ValueError, match="read-only"):
         full.sequence("diag").boxes[0, 0] = 1.0
-    monkeypatch.setattr(specs, "SEQUENCE_CACHE_SIZE", 1)  # diag is dropped when still is kept
+    # with room for one sequence, diag is dropped when still is kept
+    one_kept = lru_cache(maxsize=1)(specs._full_rate_sequence.__wrapped__)
+    monkeypatch.setattr(specs, "_full_rate_sequence", one_kept)
     full.sequence("still"), full.sequence("diag")
     assert _CountingDataset.parsed == ["diag", "zigzag", "still", "diag"]
 

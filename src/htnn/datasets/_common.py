@@ -138,9 +138,9 @@ def list_images(folder: Path, extensions: Iterable[str] = IMAGE_EXTENSIONS) -> l
         files = [p for p in folder.iterdir() if p.suffix.lower() in exts and p.is_file()]
     except OSError as exc:
         raise LayoutError(f"cannot list frames in {folder}: {exc}") from exc
-    numbers = [frame_number(p) for p in files]
-    if files and None not in numbers:
-        return [p for _, _, p in sorted(zip(numbers, (p.name for p in files), files, strict=True))]
+    numbers = {p: frame_number(p) for p in files}  # once per file: listings hold thousands of frames
+    if files and None not in numbers.values():
+        return sorted(files, key=lambda p: (numbers[p], p.name))
     return sorted(files, key=lambda p: p.name)
 
 

@@ -10,11 +10,11 @@ outside the output folder.
 
 from __future__ import annotations
 
+import functools
 import importlib
 import json
 import math
 import os
-from collections import OrderedDict
 from collections.abc import Callable, Iterable
 from collections.abc import Sequence as SequenceABC
 from dataclasses import dataclass, field
@@ -289,22 +289,11 @@ class DatasetSpec:
     def sequence(self, name: str) -> Any:
         """Sequence ``name``, subsampled by ``stride``.
 
-        The full-rate sequence is parsed once per process and kept (the most recent
-        ``SEQUENCE_CACHE_SIZE`` of them): an experiment asks for the same sequence at every stride, phase
-        and tracker, and parsing its annotation and listing its frames costs far more than tracking from
-        a warm result cache. Its box and extra arrays are read-only, since every caller shares them."""
-        k = (self.key(), name)
-        seq = _SEQUENCES.pop(k, None)
-        if seq is None:
-            ds = self.load()
-            try:
-                seq = ds[name]
-            except (TypeError, IndexError):
-                seq = ds[list(ds.names).index(name)]
-            _freeze_arrays(seq)
-        _SEQUENCES[k] = seq  # most recent last
-        while len(_SEQUENCES) > SEQUENCE_CACHE_SIZE:
-            _SEQUENCES.popitem(last=False)
+        The full-rate sequence is parsed once per process and kept (:func:`_full_rate_sequence`): an
+        experiment asks for the same sequence at every stride, phase and tracker, and parsing its
+        annotation and listing its frames costs far more than tracking from a warm result cache."""
+        self.load()
+        seq = _full_rate_sequence(self.key(), name)
         return seq.subsample(self.stride, self.stride_offset) if self.stride != 1 else seq
 
     def names(self) -> list[str]:
@@ -338,16 +327,23 @@ _DATASETS: dict[str, Any] = {}
 
 #: Full-rate sequences :meth:`DatasetSpec.sequence` keeps per process (least recently used dropped first).
 SEQUENCE_CACHE_SIZE = 128
-_SEQUENCES: OrderedDict[tuple[str, str], Any] = OrderedDict()
 
 
-def _freeze_arrays(seq: Any) -> None:
-    """Make a shared sequence's arrays read-only, so that a caller writing into one fails loudly
-    instead of changing what every later caller reads."""
+@functools.lru_cache(maxsize=SEQUENCE_CACHE_SIZE)
+def _full_rate_sequence(dataset_key: str, name: str) -> Any:
+    """Sequence ``name`` of the loaded dataset ``_DATASETS[dataset_key]``, its box and extra arrays made
+    read-only: every caller shares it, so one writing into it fails loudly instead of changing what every
+    later caller reads."""
+    ds = _DATASETS[dataset_key]
+    try:
+        seq = ds[name]
+    except (TypeError, IndexError):
+        seq = ds[list(ds.names).index(name)]
     for arr in [getattr(seq, "boxes", None), *getattr(seq, "extra", {}).values()]:
         flags = getattr(arr, "flags", None)  # numpy arrays (a loader may hold other types)
         if flags is not None:
             flags.writeable = False
+    return seq
 
 
 def _listing_source(ds: Any, root: str, name: object) -> str:
