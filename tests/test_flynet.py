@@ -186,7 +186,7 @@ def test_transform_labels_follow_the_displaced_target() -> None:
     img = np.zeros((300, 300, 3), np.uint8)
     img[140:160, 130:150] = 255  # 20 x 20 target
     box = np.array([131, 141, 20, 20], np.float64)
-    tf = FlyNetPairTransform(max_translation=40.0, max_stretch=0.0)
+    tf = FlyNetPairTransform(FlyNetTrainConfig(max_translation=40.0, max_stretch=0.0))
     cells = FlyNetConfig().cells
     for seed in range(4):
         vec, lab = tf(np.random.default_rng(seed), img, img, box, box)

@@ -52,7 +52,11 @@ def test_the_video_has_every_frame_and_plays_in_a_browser(tmp_path: Path, suffix
     frames = _frames(6)
     with VideoAnnotator(tmp_path / f"v{suffix}", fps=10) as video:
         for i, image in enumerate(frames):
-            video.write(image, np.array([11.0, 21.0, 30.0, 20.0]), None, _diag() if i else None, frame=i + 1)
+            video.write(
+                video.compose(
+                    image, np.array([11.0, 21.0, 30.0, 20.0]), None, _diag() if i else None, frame=i + 1
+                )
+            )
     assert video.path.is_file() and video.path.suffix in (".webm", ".mp4")
     cap = cv2.VideoCapture(str(video.path))
     fourcc = int(cap.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode(errors="replace").lower()
@@ -66,6 +70,6 @@ def test_the_video_has_every_frame_and_plays_in_a_browser(tmp_path: Path, suffix
 
 def test_a_failed_run_leaves_no_video(tmp_path: Path) -> None:
     with pytest.raises(RuntimeError), VideoAnnotator(tmp_path / "v.webm") as video:
-        video.write(_frames(1)[0], None)
+        video.write(video.compose(_frames(1)[0], None))
         raise RuntimeError("tracking failed")
     assert list(tmp_path.iterdir()) == []

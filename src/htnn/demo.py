@@ -68,7 +68,7 @@ def _annotated_video(tracker_name: str, seq: Any, path: Path, fps: float) -> Pat
             else:
                 box = tracker.update(image)
                 diag = tracker.diagnostics.pop() if tracker.diagnostics else None
-            video.write(image, box, seq.boxes[i], diag, frame=i + 1)
+            video.write(video.compose(image, box, seq.boxes[i], diag, frame=i + 1))
     return video.path
 
 

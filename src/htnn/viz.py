@@ -161,16 +161,8 @@ class VideoAnnotator:
             f"cannot write a video to {self.requested}: this OpenCV has neither H.264 nor VP9 encoders"
         )
 
-    def write(
-        self,
-        image: np.ndarray,
-        box: np.ndarray | None,
-        gt: np.ndarray | None = None,
-        diag: object | None = None,
-        frame: int | None = None,
-    ) -> None:
-        """Append one annotated frame."""
-        canvas = self.compose(image, box, gt, diag, frame)
+    def write(self, canvas: np.ndarray) -> None:
+        """Append one canvas of :meth:`compose` (the video keeps the first canvas's size)."""
         size = (canvas.shape[1], canvas.shape[0])
         if self.writer is None:
             self._open(size)

@@ -165,15 +165,11 @@ class AdaptiveTracker(HybridTracker):
         if self.weight is not None and self.params.confidence:
             confidence = self.weight.last.get("v_ratio")
         return AdaptiveDiagnostics(
-            **base.__dict__,
+            **vars(base),
+            **vars(step),  # the comparison's fields under their own names
             camera_shift=f.camera,
             steps=f.steps,
             confidence=confidence,
-            parted=step.parted,
-            evidence=step.evidence,
-            switched=step.switched,
             reported_shadow=f.reported_shadow,
-            score_shadow=step.score_shadow,
-            score_fused=step.score_fused,
             score_reference=self.comparison.reference if self.comparison else None,
         )

@@ -105,7 +105,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         "per sequence; K times fewer frames, a noisier value per sequence)",
     )
     e.add_argument(
-        "--params", dest="sweep", type=_csv, default=None, help="sensitivity parameters (default all 8)"
+        "--params", dest="sens_params", type=_csv, default=None, help="sensitivity parameters (default all 8)"
     )
     add_repeated(e, "--grid", "PARAM=V1,V2,..|LO:HI:N", help="grid of a swept / tuned parameter (repeatable)")
     e.add_argument("--sens-sequences", type=_csv, default=None, help="sequences of the sensitivity sweeps")
@@ -125,7 +125,7 @@ def _add_common(p: argparse.ArgumentParser) -> None:
         default="grid",
         help="grid: every combination of the --grid values; optuna: --trials draws in the --range bounds",
     )
-    e.add_argument("--trials", type=int, default=20, help="Optuna trials")
+    e.add_argument("--trials", dest="tune_trials", type=int, default=20, help="Optuna trials")
     add_repeated(
         e,
         "--range",
@@ -144,12 +144,16 @@ def _add_common(p: argparse.ArgumentParser) -> None:
     add_dataset_options(e, "the training benchmark", "--tune-dataset-opt", "tune_dataset_opts")
     e.add_argument(
         "--objective",
+        dest="tune_objective",
         choices=("precision", "success_rate", "auc", "vne"),
         default="precision",
         help="what tuning optimises on the training split (vne is minimised; default precision)",
     )
     e.add_argument(
-        "--evaluate-best", action="store_true", help="also score the best tuned config on the report split"
+        "--evaluate-best",
+        dest="tune_evaluate_best",
+        action="store_true",
+        help="also score the best tuned config on the report split",
     )
     e.add_argument(
         "--visual-sequence", default=None, help="sequence of the response-map panels (default: chosen)"
@@ -279,33 +283,20 @@ def build_options(args: argparse.Namespace, ctx) -> object:
         raise ValueError("--resamples must be >= 1 and --confidence in (0, 1)")
     if min(strides) < 1:
         raise ValueError(f"--strides must be >= 1, got {','.join(map(str, strides))}")
-    return dataclasses.replace(
-        AllOptions(),
-        strides=strides,
-        continuity_source=args.continuity_source,
-        confidence=args.confidence,
-        resamples=args.resamples,
-        nanotrack=args.nanotrack,
-        all_phases=not args.first_phase_only,
-        sens_params=args.sweep,
-        sens_grids=parse_grids(args.grid),
-        sens_sequences=args.sens_sequences,
-        sens_stride=args.sens_stride,
-        unimodal_tol=args.unimodal_tol,
-        tune_train=train,
-        tune_params=args.tune_params or [],
-        tune_method=args.tune_method,
-        tune_grids=parse_grids(args.grid),
-        tune_ranges=parse_ranges(args.ranges),
-        tune_trials=args.trials,
-        tune_objective=args.objective,
-        tune_evaluate_best=args.evaluate_best,
-        visual_sequence=args.visual_sequence,
-        visual_start=args.visual_start,
-        visual_frames=args.visual_frames,
-        visual_max_end=args.visual_max_end,
-        skip=tuple(args.skip),
-    )
+    grids = parse_grids(args.grid)
+    derived = {
+        "strides": strides,
+        "all_phases": not args.first_phase_only,
+        "sens_grids": grids,
+        "tune_grids": grids,
+        "tune_ranges": parse_ranges(args.ranges),
+        "tune_train": train,
+        "tune_params": args.tune_params or [],
+        "skip": tuple(args.skip),
+    }
+    # every other option is its flag's value: the flag's dest is the field's name
+    given = {f.name: getattr(args, f.name) for f in dataclasses.fields(AllOptions) if f.name not in derived}
+    return AllOptions(**given, **derived)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -269,7 +269,7 @@ def run(args: argparse.Namespace) -> int:
                     if diags:
                         diags.clear()  # keep only the current frame's maps in memory
                     truth = None if source.truth is None or i >= len(source.truth) else source.truth[i]
-                    annotator.write(image, box, truth, diag, frame=i + 1)
+                    annotator.write(annotator.compose(image, box, truth, diag, frame=i + 1))
                 bar.update(1)
     except BaseException:
         if annotator is not None:

@@ -23,6 +23,7 @@ from collections.abc import Sequence as SequenceABC
 
 import numpy as np
 import torch
+from numpy.random import Generator
 
 from htnn.datasets.base import Sequence
 from htnn.siamfc.crops import context_size, crop_and_resize
@@ -39,7 +40,7 @@ from htnn.training.scaffold import (
     run_single_process,
     start_run,
 )
-from htnn.training.transforms import box_center_yx
+from htnn.training.transforms import Box, Image, box_center_yx
 
 __all__ = ["FlyNetTrainConfig", "FlyNetPairTransform", "build_flynet_dataset", "train_flynet"]
 
@@ -47,7 +48,8 @@ log = logging.getLogger(__name__)
 
 
 class FlyNetPairTransform:
-    """Pair transform ``(rng, image_z, image_x, box_z, box_x) -> (pair vector, label map)``.
+    """Pair transform ``(rng, image_z, image_x, box_z, box_x) -> (pair vector, label map)`` of a run config
+    (its context, stretch, translation, label radii and projection seed).
 
     The exemplar is the context crop of ``box_z`` resized to 127; the search crop of side
     ``x_sz * stretch`` (x_sz = 255/127 of the exemplar's context side for ``box_x``) is centred
@@ -55,45 +57,30 @@ class FlyNetPairTransform:
     target sits at ``-t / stretch`` pixels, i.e. ``-t / (stretch * 8)`` cells, from the map centre.
     """
 
-    def __init__(
-        self,
-        config: FlyNetConfig | None = None,
-        max_translation: float = 48.0,
-        max_stretch: float = 0.05,
-        context: float = 0.5,
-        r_pos: float = 16.0,
-        r_neg: float = 0.0,
-        total_stride: int = 8,
-    ) -> None:
-        self.config = config or FlyNetConfig()
-        self.max_translation = float(max_translation)
-        self.max_stretch = float(max_stretch)
-        self.context = float(context)
-        self.r_pos, self.r_neg, self.total_stride = float(r_pos), float(r_neg), int(total_stride)
+    def __init__(self, cfg: FlyNetTrainConfig) -> None:
+        self.cfg = cfg
+        self.config = c = FlyNetConfig(seed=cfg.projection_seed)
+        self.total_stride = (c.instance_sz - c.exemplar_sz) // (c.response_sz - 1)  # 8 crop pixels per cell
 
     def __call__(
-        self,
-        rng: np.random.Generator | None,
-        image_z: np.ndarray,
-        image_x: np.ndarray,
-        box_z: SequenceABC[float],
-        box_x: SequenceABC[float],
+        self, rng: Generator | None, image_z: Image, image_x: Image, box_z: Box, box_x: Box
     ) -> tuple[torch.Tensor, torch.Tensor]:
         rng = rng if rng is not None else np.random.default_rng()
+        run = self.cfg
         c = self.config
         cz = box_center_yx(box_z)
-        z_sz = context_size((float(box_z[3]), float(box_z[2])), self.context)
+        z_sz = context_size((float(box_z[3]), float(box_z[2])), run.context)
         z = crop_and_resize(image_z, cz, z_sz, c.exemplar_sz)
         cx = box_center_yx(box_x)
-        x_sz = context_size((float(box_x[3]), float(box_x[2])), self.context) * c.instance_sz / c.exemplar_sz
-        t = rng.uniform(-self.max_translation, self.max_translation, 2)  # search-crop pixels
-        stretch = 1.0 + rng.uniform(-self.max_stretch, self.max_stretch)
+        x_sz = context_size((float(box_x[3]), float(box_x[2])), run.context) * c.instance_sz / c.exemplar_sz
+        t = rng.uniform(-run.max_translation, run.max_translation, 2)  # search-crop pixels
+        stretch = 1.0 + rng.uniform(-run.max_stretch, run.max_stretch)
         centre = cx + t * x_sz / c.instance_sz
         x = crop_and_resize(image_x, centre, x_sz * stretch, c.instance_sz)
         vec = pair_vectors(z, x[None], c)[0]
         shift = -t / (stretch * self.total_stride)
         labels = logistic_labels(
-            c.response_sz, c.response_sz, self.r_pos, self.r_neg, self.total_stride,
+            c.response_sz, c.response_sz, run.r_pos, run.r_neg, self.total_stride,
             center=(float(shift[0]), float(shift[1])),
         )  # fmt: skip
         return torch.from_numpy(vec), labels[None]
@@ -104,11 +91,7 @@ def build_flynet_dataset(
 ) -> PairDataset:
     """The pair dataset of ``cfg`` with FlyNet's translated search crops (sequences loaded from
     ``cfg.data`` unless given)."""
-    transform = FlyNetPairTransform(
-        FlyNetConfig(seed=cfg.projection_seed), cfg.max_translation, cfg.max_stretch, cfg.context, cfg.r_pos,
-        cfg.r_neg,
-    )  # fmt: skip
-    return pair_dataset(cfg, transform, sequences)
+    return pair_dataset(cfg, FlyNetPairTransform(cfg), sequences)
 
 
 def train_flynet(cfg: FlyNetTrainConfig, sequences: SequenceABC[Sequence] | None = None) -> TrainResult:

@@ -27,8 +27,6 @@ per-axis scale jitter; values are 0..255, RGB unless ``bgr``, as the network tak
 
 from __future__ import annotations
 
-from collections.abc import Sequence as SequenceABC
-
 import numpy as np
 import torch
 from numpy.random import Generator
@@ -37,14 +35,11 @@ from htnn.nanotrack.params import NanoTrackParams
 from htnn.nanotrack.scoring import grid_points
 from htnn.siamfc.crops import context_size
 from htnn.training.config import NanoTrackTrainConfig
-from htnn.training.transforms import image_tensor, jittered_crop
+from htnn.training.transforms import Box, Image, image_tensor, jittered_crop
 
 __all__ = ["POSITIVE", "NEGATIVE", "IGNORED", "point_labels", "NanoTrackPairTransform"]
 
 POSITIVE, NEGATIVE, IGNORED = 1, 0, -1
-
-Image = np.ndarray
-Box = SequenceABC[float]
 
 
 def _keep_at_most(rng: Generator | None, mask: np.ndarray, count: int) -> np.ndarray:

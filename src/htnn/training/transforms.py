@@ -32,10 +32,13 @@ from collections.abc import Sequence as SequenceABC
 import cv2
 import numpy as np
 import torch
+from numpy.random import Generator
 
 from htnn.siamfc.crops import context_size, crop_and_resize
 
 __all__ = [
+    "Image",
+    "Box",
     "SiamFCTrainTransform",
     "INTERPOLATIONS",
     "box_center_yx",
@@ -46,6 +49,10 @@ __all__ = [
     "image_tensor",
     "response_size",
 ]
+
+#: The pair transforms' inputs: an H x W x C image and a 1-based ``x, y, w, h`` box.
+Image = np.ndarray
+Box = SequenceABC[float]
 
 #: Interpolations drawn at random for every crop and stretch (as siamfc-pytorch).
 INTERPOLATIONS = (cv2.INTER_LINEAR, cv2.INTER_CUBIC, cv2.INTER_AREA, cv2.INTER_NEAREST, cv2.INTER_LANCZOS4)
@@ -199,12 +206,7 @@ class SiamFCTrainTransform:
         return random_crop(rng, patch, self.search_size)
 
     def __call__(
-        self,
-        rng: np.random.Generator | None,
-        image_z: np.ndarray,
-        image_x: np.ndarray,
-        box_z: SequenceABC[float],
-        box_x: SequenceABC[float],
+        self, rng: Generator | None, image_z: Image, image_x: Image, box_z: Box, box_x: Box
     ) -> tuple[torch.Tensor, torch.Tensor]:
         rng = rng if rng is not None else np.random.default_rng()
         z = center_crop(self._augment(rng, image_z, box_z), self.exemplar_size)
