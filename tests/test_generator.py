@@ -256,10 +256,9 @@ def test_cli_generate(tmp_path, capsys):
     from htnn.cli import main
 
     out = tmp_path / "bench"
-    assert (
-        main(["generate", "--out", str(out), "--sequences", "2", "--frames", "6", "--seed", "3", "--quiet"])
-        == 0
-    )
+    argv = ["generate", "--out", str(out), "--sequences", "2", "--frames", "6", "--seed", "3"]
+    assert main([*argv, "--no-progress"]) == 0
+    assert main([*argv, "--quiet"]) == 0  # the same switch under its short name
     assert len((out / "test" / "list.txt").read_text().split()) == 2
     assert "2 test sequences" in capsys.readouterr().out
     assert main(["generate", "--out", str(out), "--frames", "1", "--quiet"]) == 2

@@ -490,7 +490,7 @@ def test_variants_run_a_registry_tracker_under_their_own_label(data, tmp_path, c
 
 
 def test_no_progress_logs_plain_lines_with_an_estimate_and_stays_quiet_on_short_runs(capsys):
-    from htnn.evaluation.backends import LogProgress, progress_bar
+    from htnn.progress import LogProgress, progress_bar
 
     with LogProgress(10, 2, "eval dev", interval=0.0) as bar:
         bar.update(3)

@@ -19,10 +19,12 @@ def add_repeated(
     p.add_argument(flag, action="append", default=[], metavar=metavar, help=help, **extra)
 
 
-def add_no_progress(p: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
-    """``--no-progress``: log lines instead of progress bars, for logs and CI."""
+def add_no_progress(p: argparse.ArgumentParser | argparse._ArgumentGroup, *aliases: str) -> None:
+    """``--no-progress`` (and ``aliases``): log lines instead of progress bars, for logs and CI."""
     p.add_argument(
         "--no-progress",
+        *aliases,
+        dest="no_progress",
         action="store_true",
         help="log lines instead of progress bars (logs, CI): one a minute at most",
     )

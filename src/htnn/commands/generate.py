@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import time
 
+from htnn.commands import add_no_progress
+
 
 def _run(args: argparse.Namespace) -> int:
     from htnn.datasets.generator import generate_benchmark, preset, with_overrides
@@ -21,7 +23,7 @@ def _run(args: argparse.Namespace) -> int:
         split=args.split,
     )
     start = time.perf_counter()
-    names = generate_benchmark(args.out, config, progress=not args.quiet)
+    names = generate_benchmark(args.out, config, progress=not args.no_progress)
     elapsed = time.perf_counter() - start
     print(
         f"{len(names)} {config.split} sequences in {args.out}/{config.split} ({elapsed:.1f} s); "
@@ -47,5 +49,5 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--sequences", type=int, default=None, help="number of sequences (default: the preset's)")
     p.add_argument("--frames", type=int, default=None, help="frames per sequence (default: the preset's)")
     p.add_argument("--split", choices=("train", "val", "test"), default=None, help="override the split")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_no_progress(p, "--quiet")
     p.set_defaults(func=_run)

@@ -492,7 +492,7 @@ def generate_benchmark(root: str | Path, config: GeneratorConfig, progress: bool
     an earlier config that are no longer planned are removed. Writes ``<split>/list.txt``,
     ``<split>/attributes.csv`` and ``manifest.json`` (one section per split).
     """
-    from tqdm import tqdm
+    from htnn.progress import progress_bar
 
     root = Path(root)
     specs = plan_sequences(config)
@@ -502,28 +502,30 @@ def generate_benchmark(root: str | Path, config: GeneratorConfig, progress: bool
     old_split = manifest.get("splits", {}).get(config.split, {})
     old_seqs = old_split.get("sequences", {}) if isinstance(old_split, dict) else {}
     entries: dict[str, dict] = {}
-    for spec in tqdm(specs, desc=f"generate {config.split}", unit="seq", disable=not progress):
-        spec_hash = _spec_hash(spec, config.jpeg_quality)
-        seq_dir = split_dir / spec.name
-        old = old_seqs.get(spec.name, {})
-        if _is_complete(seq_dir, spec, spec_hash):
-            digest = old.get("digest") if old.get("spec_hash") == spec_hash else None
-            digest = digest or sequence_digest(seq_dir)
-        else:
-            seq_dir = generate_sequence(spec, root, jpeg_quality=config.jpeg_quality)
-            digest = sequence_digest(seq_dir)
-        entries[spec.name] = {
-            "fps": spec.fps,
-            "n_frames": spec.n_frames,
-            "attributes": list(spec.attributes),
-            "background": spec.background,
-            "object_source": spec.object_source,
-            "mask": spec.mask,
-            "speed_px_per_s": spec.speed,
-            "seed": spec.seed,
-            "spec_hash": spec_hash,
-            "digest": digest,
-        }
+    with progress_bar(len(specs), 0, f"generate {config.split}", progress) as bar:
+        for spec in specs:
+            spec_hash = _spec_hash(spec, config.jpeg_quality)
+            seq_dir = split_dir / spec.name
+            old = old_seqs.get(spec.name, {})
+            if _is_complete(seq_dir, spec, spec_hash):
+                digest = old.get("digest") if old.get("spec_hash") == spec_hash else None
+                digest = digest or sequence_digest(seq_dir)
+            else:
+                seq_dir = generate_sequence(spec, root, jpeg_quality=config.jpeg_quality)
+                digest = sequence_digest(seq_dir)
+            entries[spec.name] = {
+                "fps": spec.fps,
+                "n_frames": spec.n_frames,
+                "attributes": list(spec.attributes),
+                "background": spec.background,
+                "object_source": spec.object_source,
+                "mask": spec.mask,
+                "speed_px_per_s": spec.speed,
+                "seed": spec.seed,
+                "spec_hash": spec_hash,
+                "digest": digest,
+            }
+            bar.update(1)
     for name in set(old_seqs) - set(entries):
         stale = split_dir / name
         if stale.is_dir() and _is_ours(stale):

@@ -31,7 +31,6 @@ from htnn.evaluation.backends import (
     BackendUnavailableError,
     TrackingError,
     execute,
-    progress_bar,
     run_item,
 )
 from htnn.evaluation.drift import DriftParams
@@ -61,6 +60,7 @@ from htnn.evaluation.store import (
     weights_sha256,
 )
 from htnn.files import atomic_write_text, sha256_file
+from htnn.progress import progress_bar
 
 __all__ = [
     "BACKENDS",

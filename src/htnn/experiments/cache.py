@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from htnn.evaluation.backends import execute, progress_bar
+from htnn.evaluation.backends import execute
 from htnn.evaluation.metrics import SequenceMetrics
 from htnn.evaluation.reports import evaluate_tracker
 from htnn.evaluation.specs import DatasetSpec, TrackerSpec, WorkItem
@@ -36,6 +36,7 @@ from htnn.evaluation.store import (
     tracker_record,
     weights_sha256,
 )
+from htnn.progress import progress_bar
 
 __all__ = ["Selection", "ResultCache"]
 
