@@ -26,6 +26,7 @@ import torch
 from numpy.random import Generator
 
 from htnn.datasets.base import Sequence
+from htnn.siamfc.branch import SiamFCParams
 from htnn.siamfc.crops import context_size, crop_and_resize
 from htnn.trackers.flynet import FlyNet, FlyNetConfig, load_flynet, pair_vectors, save_flynet
 from htnn.training.config import FlyNetTrainConfig
@@ -59,15 +60,14 @@ class FlyNetPairTransform:
 
     def __init__(self, cfg: FlyNetTrainConfig) -> None:
         self.cfg = cfg
-        self.config = c = FlyNetConfig(seed=cfg.projection_seed)
-        self.total_stride = (c.instance_sz - c.exemplar_sz) // (c.response_sz - 1)  # 8 crop pixels per cell
+        self.net_config = FlyNetConfig(seed=cfg.projection_seed)
+        self.total_stride = SiamFCParams().total_stride  # what FlyNetTracker decodes the map with (8)
 
     def __call__(
         self, rng: Generator | None, image_z: Image, image_x: Image, box_z: Box, box_x: Box
     ) -> tuple[torch.Tensor, torch.Tensor]:
         rng = rng if rng is not None else np.random.default_rng()
-        run = self.cfg
-        c = self.config
+        run, c = self.cfg, self.net_config
         cz = box_center_yx(box_z)
         z_sz = context_size((float(box_z[3]), float(box_z[2])), run.context)
         z = crop_and_resize(image_z, cz, z_sz, c.exemplar_sz)
